@@ -27,22 +27,8 @@ function withQuery(path, query) {
   return s ? `${path}${path.includes("?") ? "&" : "?"}${s}` : path;
 }
 
-// The service may commit a write just after it answers (a FastAPI dependency's exit runs after
-// the response): a read right behind a write waits WRITE_SETTLE_MS, lists re-read via settle().
-const WRITE_SETTLE_MS = 250;
-let lastWrite = -Infinity;
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-export async function settle(read, ok, tries = 20) {
-  let v = await read();
-  for (let i = 0; i < tries && !ok(v); i++) { await sleep(150); v = await read(); }
-  return v;
-}
-
 export async function api(path, { method = "GET", query, json, body, headers = {}, signal } = {}) {
   const unsafe = method !== "GET" && method !== "HEAD";
-  const wait = lastWrite + WRITE_SETTLE_MS - performance.now();
-  if (!unsafe && wait > 0) await sleep(wait);
   const h = { Accept: "application/json", ...headers };
   if (unsafe) h["X-CSRF-Token"] = csrfToken();
   let payload = body;
@@ -52,7 +38,6 @@ export async function api(path, { method = "GET", query, json, body, headers = {
   }
   const r = await fetch(withQuery(path, query), { method, headers: h, body: payload,
     credentials: "same-origin", signal });
-  if (unsafe && r.ok) lastWrite = performance.now();
   if (r.status === 204) return null;
   const text = await r.text();
   let data = null;

@@ -44,10 +44,9 @@ export async function render(view, _args, query, ctx) {
     try {
       const upd = await post(`/api/v1/alerts/${a.id}/${what}`);
       toast(`Alert #${a.id} ${what === "acknowledge" ? "acknowledged" : "resolved"}`);
-      // show the answer at once (the list is re-read shortly after: the write may land later)
       last = last.map((x) => (x.id === upd.id ? upd : x));
       draw();
-      setTimeout(() => load().catch(() => {}), 500);
+      load().catch(() => {});
     } catch (e) { toast(e.message, true); }
   }
 

@@ -1,7 +1,7 @@
 // Settings (role permitting): machines and their description, API keys (shown once), alert
 // rules, webhooks with their delivery log and a "send test" button.
 
-import { canMaintain, del, get, isAdmin, post, put, settle } from "../api.js";
+import { canMaintain, del, get, isAdmin, post, put } from "../api.js";
 import { clear, el, fmt, fmtIso, fmtTime, problemList, setQuery, toast } from "../util.js";
 
 const RULE_PARAM = {
@@ -15,8 +15,8 @@ const RULE_PARAM = {
 
 function section(title, ...body) { return el("div", { class: "card" }, el("h2", { text: title }), ...body); }
 
-async function machinesTab(box, expect = null) {
-  const ms = await settle(() => get("/api/v1/machines"), (l) => !expect || l.some((m) => m.id === expect.id && m.updated_at === expect.updated_at));
+async function machinesTab(box) {
+  const ms = await get("/api/v1/machines");
   const tbody = el("tbody");
   const editor = el("div");
   for (const m of ms) {
@@ -36,7 +36,7 @@ async function machinesTab(box, expect = null) {
       try { d = JSON.parse(desc.value); } catch (e) { msg.append(el("p", { class: "error", text: `The description is not valid JSON: ${e.message}` })); return; }
       try {
         const r = m ? await put(`/api/v1/machines/${m.id}`, { name: name.value, description: d }) : await post("/api/v1/machines", { name: name.value, description: d });
-        toast(`Machine ${r.name} saved`); machinesTab(clear(box), r);
+        toast(`Machine ${r.name} saved`); machinesTab(clear(box));
       } catch (e) { msg.append(problemList(e)); }
     } });
     clear(editor).append(el("h3", { text: m ? `Machine #${m.id}` : "New machine" }),
@@ -49,9 +49,9 @@ async function machinesTab(box, expect = null) {
   el("div", { class: "row" }, el("button", { type: "button", text: "New machine…", disabled: !isAdmin(), onclick: () => edit(null) })), editor));
 }
 
-async function keysTab(box, expectId = null, newKey = null) {
+async function keysTab(box, newKey = null) {
   if (!isAdmin()) { box.append(section("API keys", el("p", { class: "muted", text: "Only admins manage API keys." }))); return; }
-  const keys = await settle(() => get("/api/v1/keys"), (l) => expectId === null || l.some((k) => k.id === expectId));
+  const keys = await get("/api/v1/keys");
   const name = el("input", { id: "key-name", placeholder: "collector hall 2", "aria-label": "Key name" });
   const role = el("select", { id: "key-role", "aria-label": "Role" }, ...["ingest", "viewer", "maintainer", "admin"].map((r) => el("option", { value: r, text: r })));
   const scope = el("input", { id: "key-machines", placeholder: "e.g. 1,2 (empty: all)", "aria-label": "Machine ids" });
@@ -72,14 +72,14 @@ async function keysTab(box, expectId = null, newKey = null) {
       const ids = scope.value.trim() ? scope.value.split(",").map((x) => Number(x.trim())) : null;
       try {
         const k = await post("/api/v1/keys", { name: name.value, role: role.value, machine_ids: ids });
-        await keysTab(clear(box), k.id, k.key);
+        await keysTab(clear(box), k.key);
       } catch (e) { out.append(problemList(e)); }
     } })), el("div", { id: "key-out" }, out, newKey === null ? "" : el("div", { class: "secret" }, el("b", { text: "Copy the key now — it is shown once: " }), el("code", { id: "new-key", text: newKey })))));
 }
 
-async function rulesTab(box, expectId = null) {
+async function rulesTab(box) {
   const [rules, machines] = await Promise.all([
-    settle(() => get("/api/v1/alert-rules"), (l) => expectId === null || l.some((r) => r.id === expectId)),
+    get("/api/v1/alert-rules"),
     get("/api/v1/machines").catch(() => [])]);
   const mName = Object.fromEntries(machines.map((m) => [m.id, m.name]));
   const tbody = el("tbody", {}, ...rules.map((r) => {
@@ -112,15 +112,15 @@ async function rulesTab(box, expectId = null) {
       const [pk] = RULE_PARAM[kind.value];
       try {
         const r = await post("/api/v1/alert-rules", { name: name.value, machine_id: machine.value ? Number(machine.value) : null, kind: kind.value, bearing: bearing.value || null, [pk]: Number(thr.value) });
-        toast("Rule created"); rulesTab(clear(box), r.id);
+        toast("Rule created"); rulesTab(clear(box));
       } catch (e) { msg.append(problemList(e)); }
     } })), msg) : el("p", { class: "muted", text: "Maintainers and admins configure rules." })));
 }
 
-async function webhooksTab(box, expectId = null, newSecret = null) {
+async function webhooksTab(box, newSecret = null) {
   if (!isAdmin()) { box.append(section("Webhooks", el("p", { class: "muted", text: "Only admins manage webhooks." }))); return; }
   const [hooks, evs] = await Promise.all([
-    settle(() => get("/api/v1/webhooks"), (l) => expectId === null || l.some((h) => h.id === expectId)),
+    get("/api/v1/webhooks"),
     get("/api/v1/webhook-events")]);
   const log = el("div", { id: "delivery-log" });
   async function showLog(h) {
@@ -158,7 +158,7 @@ async function webhooksTab(box, expectId = null, newSecret = null) {
       clear(msg);
       try {
         const h = await post("/api/v1/webhooks", { url: url.value, description: descr.value, events: boxes.map((b) => b.firstChild).filter((c) => c.checked).map((c) => c.value) });
-        await webhooksTab(clear(box), h.id, h.secret || "");
+        await webhooksTab(clear(box), h.secret || "");
       } catch (e) { msg.append(problemList(e)); }
     } })), msg, el("div", { id: "hook-secret" }, newSecret === null ? "" : el("div", { class: "secret" }, el("b", { text: "Signing secret (shown once): " }), el("code", { text: newSecret }))),
   el("p", { class: "muted small", text: `Payloads are signed per Standard Webhooks (webhook-id, webhook-timestamp, webhook-signature), schema version ${evs.schema_version}.` }), log));

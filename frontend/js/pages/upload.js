@@ -77,13 +77,8 @@ export async function render(view, _args, query, ctx) {
         item.dataset.state = "accepted";
         item.dataset.traceId = String(ans.trace_id);
         if (ans.warnings && ans.warnings.length) problems.append(el("p", { class: "muted small", text: `${ans.warnings.length} warning(s): ${ans.warnings.map((w) => w.message).join("; ")}` }));
-        for (let tries = 0; ; tries++) {
-          let j;
-          try { j = await get(`/api/v1/jobs/${ans.job_id}`); } catch (e) {
-            // the job row may become readable a moment after the 202 (commit after the answer)
-            if (e.status === 404 && tries < 20) { await new Promise((r) => setTimeout(r, 250)); continue; }
-            throw e;
-          }
+        for (;;) {
+          const j = await get(`/api/v1/jobs/${ans.job_id}`);
           setProgress(jobBar, j.status === "done" ? 1 : j.progress, j.status === "done" ? "done" : j.status === "failed" ? "failed" : "");
           status.textContent = `trace #${ans.trace_id}: job #${j.id} ${j.status}${j.error ? ` — ${j.error}` : ""}`;
           if (j.status === "done" || j.status === "failed") {
