@@ -10,7 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from spindlewatch.drive.estimate import WARMUP_SAMPLES, direct_motor_force, estimate
+from spindlewatch.drive.estimate import (
+    WARMUP_SAMPLES,
+    direct_motor_force,
+    estimate,
+    model_warmup_samples,
+)
 from spindlewatch.drive.identify import IdentificationError, identify
 from spindlewatch.drive.metrics import lowpass_zero_phase
 from spindlewatch.drive.model import DriveModel, trace_checksum
@@ -166,7 +171,9 @@ def _chunk_setup(synth: Any) -> Any:
 @given(st.floats(0.0, 1.0), st.floats(0.02, 0.4))
 def test_chunked_estimate_equals_whole_trace(synth: Any, start: float, length: float) -> None:
     model, big, whole = _chunk_setup(synth)
-    w = WARMUP_SAMPLES(FS)
+    # the per-model warm-up (what the streaming service prepends), not the global bound
+    w = model_warmup_samples(model, FS)
+    assert w < WARMUP_SAMPLES(FS)
     a = w + int(start * (big.n - w - 10))
     b = min(big.n, a + max(int(length * big.n), 5))
     part = estimate(big.slice(a - w, b), _machine(synth), model)

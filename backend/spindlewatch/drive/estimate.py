@@ -105,6 +105,42 @@ def check_compatible(trace: Trace, machine: MachineDescription, model: DriveMode
 DEFAULT_STALLED = StalledAxisOptions()
 
 
+def model_warmup_s(model: DriveModel, stalled: StalledAxisOptions | None = DEFAULT_STALLED, *,
+                   crossref: bool = False) -> float:
+    """Memory of ``estimate(trace, machine, model, stalled=stalled)`` [s] for THIS model.
+
+    w = DriveModel.warmup_s (max over axes of the sum of the effects' ``warmup_s`` given their
+    fitted parameters; e.g. the standstill's hold_s + fade_s + settling), plus per cross-axis
+    chain (an effect with ``cross_axis = True``) its re-runs times the memory from that effect
+    to the chain's end, plus, when the stalled-axis stage changes what is asked for
+    (``stalled.replace``, or ``crossref=True`` for ``ForceEstimate.crossref`` /
+    ``crossref_force_n``), that stage's mean_window_s + ln(1e12) (memory_s + speed_loop_s).
+    With the default (flag-only) stage ``force_n`` and ``components`` do not depend on it."""
+    w = model.warmup_s
+    cross = [m for m in model.axes.values()
+             if any(getattr(e, "cross_axis", False) for e in m.effects.values())]
+    reruns = 1 if len(cross) == 1 else 2  # estimate's cross-axis pass (CROSS_AXIS_ITERATIONS)
+    for m in cross:
+        effs = list(m.effects.values())
+        k = next(i for i, e in enumerate(effs) if getattr(e, "cross_axis", False))
+        w = max(w, model.warmup_s + reruns * sum(float(e.warmup_s) for e in effs[k:]))
+    if (stalled is not None and (stalled.replace or crossref)
+            and "x" in model.axes and "y" in model.axes):
+        w += stalled.mean_window_s + math.log(1e12) * (stalled.memory_s + stalled.speed_loop_s)
+    return float(w)
+
+
+def model_warmup_samples(model: DriveModel, fs: float,
+                         stalled: StalledAxisOptions | None = DEFAULT_STALLED, *,
+                         crossref: bool = False) -> int:
+    """Samples to prepend to a chunk estimated with ``model`` [-]: ``ceil(model_warmup_s * fs)
+    + 4`` (the +4: causal differences and rounding). ``estimate(trace.slice(a - w, b))`` with
+    the first w samples dropped equals the whole-trace ``force_n`` (and components) on [a, b)
+    to 1e-9 of the force scale; never more than needed for this model's parameters, usually
+    far less than ``WARMUP_SAMPLES(fs)`` (the bound for any model)."""
+    return math.ceil(model_warmup_s(model, stalled, crossref=crossref) * fs) + 4
+
+
 def estimate(trace: Trace, machine: MachineDescription, model: DriveModel, *,
              method: str = "chain", components: bool = False,
              stalled: StalledAxisOptions | None = DEFAULT_STALLED) -> ForceEstimate:

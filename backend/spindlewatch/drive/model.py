@@ -65,6 +65,16 @@ class DriveModel:
         default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
     version: int = VERSION
 
+    @property
+    def warmup_s(self) -> float:
+        """Memory of the chain of this model [s]: max over axes of the SUM of its effects'
+        ``warmup_s`` (given their fitted parameters). The sum bounds a serial chain: an effect
+        reading the running residual inherits the memory of the effects before it. The
+        estimator's per-model warm-up (``drive.estimate.model_warmup_samples``, which adds the
+        cross-axis re-runs and the stalled-axis stage) rests on it."""
+        return max((sum(float(e.warmup_s) for e in m.effects.values())
+                    for m in self.axes.values()), default=0.0)
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON-able mapping (see module doc)."""
         return {

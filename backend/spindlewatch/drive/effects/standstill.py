@@ -100,7 +100,9 @@ class StandstillParams:
     """
 
     name: ClassVar[str] = "standstill"
-    warmup_s: ClassVar[float] = 2.8 + 52.0
+    max_warmup_s: ClassVar[float] = 2.8 + 52.0
+    """Class-level bound on :attr:`warmup_s` [s] for any admissible parameters (T_n <= 0.1 s:
+    PT1 settles in 27.7 T_n <= 2.8 s; capture_delay_s + capture_s + hold_s + fade_s <= 52 s)."""
 
     speed_loop_time_constant_s: float = 0.01
     threshold_mm_s: float = 0.05
@@ -111,6 +113,24 @@ class StandstillParams:
     fade_s: float = 5.0
     window_s: float = 0.5
     erase_nm: float = math.inf
+
+    @property
+    def warmup_s(self) -> float:
+        """Memory of THIS parameter set [s] (<= ``max_warmup_s``), module doc "Chunking".
+
+        L = ln(1e12) T_n: the zero-state PT1 of a chunk agrees with the whole trace's to 1e-12
+        after L, so runs start at the same sample once L has passed. Capture mode: the offset at
+        age alpha of a run needs the run start, the capture window (after it) and the load
+        before the stop (the residual over 0.5 s + capture_s before it); from alpha >=
+        hold_s + fade_s on fade = 0 and the output is r[n] - tau[n]::
+
+            memory = hold_s + fade_s + max(L, 0.5 + capture_s)
+
+        Moving-average mode: L + 2 W (window_sum is bit-identical from 2 W on)."""
+        settle = math.log(1e12) * self.speed_loop_time_constant_s
+        if self.mode == "moving_average":
+            return settle + 2.0 * min(self.window_s, 1.0)
+        return self.hold_s + self.fade_s + max(settle, 0.5 + self.capture_s)
 
     def mask(self, sig: AxisSignals) -> BoolArray:
         """True where the axis is at standstill (delayed speed setpoint below v_thr)."""
@@ -125,6 +145,9 @@ class StandstillParams:
             raise ValueError(f"standstill mode {self.mode!r}: use 'capture' or 'moving_average'")
         if self.capture_delay_s + self.capture_s + self.hold_s + self.fade_s > 52.0:
             raise ValueError("standstill capture_s + hold_s + fade_s must be <= 52 s (memory)")
+        if self.warmup_s > self.max_warmup_s:
+            raise ValueError(f"standstill memory {self.warmup_s:.3g} s exceeds its bound "
+                             f"{self.max_warmup_s} s: speed_loop_time_constant_s must be <= 0.1 s")
         st = self.mask(sig)
         n = sig.n
         out = np.zeros(n)
