@@ -33,6 +33,7 @@ import pandas as pd
 from scipy.interpolate import RBFInterpolator
 from scipy.stats import qmc
 
+from spindlewatch.drive.metrics import deviations as eq2_deviations
 from spindlewatch.spindle.reduced import ReducedSpindleModel
 
 FloatArray = npt.NDArray[np.float64]
@@ -140,14 +141,12 @@ def fit_rbf(doe: DOE, kernel: str = "thin_plate_spline", epsilon: float | None =
 
 
 def deviations(ref: FloatArray, est: FloatArray) -> dict[str, float]:
-    """dA_max, dA_mean (normalised to RMS(ref)) and corr (seed 000 eq. 2) of two arrays."""
-    r = float(np.sqrt(np.mean(ref * ref)))
-    d = np.abs(est - ref)
-    x, y = ref - ref.mean(), est - est.mean()
-    den = math.sqrt(float(x @ x) * float(y @ y))
-    return {"max_dev": float(d.max()) / r if r > 0 else math.inf,
-            "mean_dev": float(d.mean()) / r if r > 0 else math.inf,
-            "corr": float(x @ y) / den if den > 0 else math.nan, "rms_ref": r}
+    """dA_max, dA_mean (normalised to RMS(ref)) and corr (seed 000 eq. 2) of two arrays, plus
+    rms_ref in the arrays' unit: ``drive.metrics.deviations``, one definition for force and
+    spindle figures."""
+    d = eq2_deviations(ref, est)
+    d["rms_ref"] = d.pop("rms_ref_n")
+    return d
 
 
 def validate(surface: ResponseSurface, held_out: DOE) -> dict[str, dict[str, float]]:
