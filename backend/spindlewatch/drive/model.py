@@ -93,7 +93,7 @@ class DriveModel:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> DriveModel:
         """Read back :meth:`to_dict`; unknown effects or a newer version raise a clear error."""
-        from spindlewatch.drive.registry import REGISTRY
+        from spindlewatch.drive.registry import REGISTRY, ensure_registered
 
         if d.get("format") != FORMAT:
             raise ValueError(f"not a drive model file (format {d.get('format')!r}, expected "
@@ -101,6 +101,7 @@ class DriveModel:
         if int(d.get("version", 0)) > VERSION:
             raise ValueError(f"drive model version {d.get('version')} is newer than this "
                              f"software reads ({VERSION}); upgrade spindlewatch")
+        ensure_registered(e["name"] for ad in d["axes"].values() for e in ad["chain"])
         axes: dict[str, AxisModel] = {}
         for a, ad in d["axes"].items():
             effects: dict[str, Any] = {}
@@ -108,8 +109,9 @@ class DriveModel:
                 name = e["name"]
                 if name not in REGISTRY:
                     raise ValueError(f"axis {a}: effect {name!r} in the model file is not "
-                                     f"registered here (registered: {sorted(REGISTRY)}); import "
-                                     "the module that registers it before loading")
+                                     f"registered here (registered: {sorted(REGISTRY)}); install "
+                                     "the package that provides it (entry point group "
+                                     "spindlewatch.drive_effects)")
                 effects[name] = params_from_dict(REGISTRY[name].params_cls, e["params"])
             axes[a] = AxisModel(effects, {k: dict(v) for k, v in ad.get("metrics", {}).items()},
                                 list(ad.get("notes", [])))

@@ -9,11 +9,16 @@ effects before it. Built-in order (seed 000 Figure 1, adapted):
 Another room adds an effect with :func:`register_effect` (e.g. diagnosis' ``reversal_hysteresis``
 at order 25); ``identify`` fits every registered effect whose ``applies(config)`` is true, unless
 the caller names the effects explicitly, and ``DriveModel.from_json`` finds the params class here.
+A room that registers effects names its registering module as an entry point of the group
+``spindlewatch.drive_effects`` (pyproject.toml), so a model file that contains its effects loads
+without the caller importing that room first (:func:`ensure_registered`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
+from collections.abc import Callable, Iterable
+from importlib.metadata import entry_points
 from typing import Any, NamedTuple
 
 from spindlewatch.drive.effects.base import FitContext, Fitted, FloatArray
@@ -72,8 +77,21 @@ def register_effect(name: str, spec: EffectSpec, *, replace: bool = False) -> No
     REGISTRY[name] = spec
 
 
+ENTRY_POINT_GROUP = "spindlewatch.drive_effects"
+
+
+def ensure_registered(names: Iterable[str]) -> None:
+    """Import the plug-in modules of :data:`ENTRY_POINT_GROUP` when any of ``names`` is not
+    registered yet (each module registers its effects on import); a broken plug-in raises."""
+    if all(n in REGISTRY for n in names):
+        return
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        importlib.import_module(ep.value.split(":")[0])
+
+
 def chain_order(names: list[str] | tuple[str, ...]) -> list[str]:
     """``names`` sorted into chain order; unknown names raise with the known ones listed."""
+    ensure_registered(names)
     unknown = [n for n in names if n not in REGISTRY]
     if unknown:
         raise KeyError(f"unknown drive effect(s) {unknown}; registered: {sorted(REGISTRY)}")
