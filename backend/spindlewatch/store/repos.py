@@ -9,11 +9,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
 import numpy as np
-from sqlalchemy import delete, func, insert, select
+from sqlalchemy import (
+    ColumnElement,
+    and_,
+    case,
+    delete,
+    false,
+    func,
+    insert,
+    literal,
+    or_,
+    select,
+    true,
+)
 from sqlalchemy.orm import Session
 
 from spindlewatch.pipeline import QUANTITIES, STAT_NAMES, PipelineResult, bucket_aggregates
@@ -80,6 +93,22 @@ def pending_identification(s: Session, machine_id: int) -> Job | None:
     return s.scalars(select(Job).where(Job.machine_id == machine_id, Job.kind == "identify",
                                        Job.status.in_(UNFINISHED))
                      .order_by(Job.id.desc()).limit(1)).first()
+
+
+def model_for_new_process(s: Session, machine_id: int) -> tuple[int | None, Job | None]:
+    """The drive model a process trace arriving now is estimated with: ``(version, waits)``.
+
+    The rule (issue 5: "estimated with the model version current at its upload"): the newest
+    version at upload is pinned, even while another identification is pending (that one
+    yields a newer version for later traces; a re-process applies it to this one). Only when
+    the machine has no model yet is the newest pending identification job returned as
+    ``waits``: the process job depends on it and is estimated with the version it produces.
+    ``(None, None)``: no model and none pending (the caller refuses the trace).
+    """
+    cur = current_model(s, machine_id)
+    if cur is not None:
+        return cur.version, None
+    return None, pending_identification(s, machine_id)
 
 
 def mark_finished(job: Job, status: str, *, error: str | None = None,
@@ -218,7 +247,132 @@ def damage_since(s: Session, machine_id: int, bearing: str, since: float | None)
 def ledger(s: Session, machine_id: int, bearing: str) -> Sequence[DamageLedger]:
     return s.scalars(select(DamageLedger).where(DamageLedger.machine_id == machine_id,
                                                 DamageLedger.bearing == bearing)
-                     .order_by(DamageLedger.t_start)).all()
+                     .order_by(DamageLedger.t_start, DamageLedger.id)).all()
+
+
+RESET_KINDS = ("bearing_replaced", "spindle_replaced")
+
+
+@dataclass(frozen=True)
+class BearingTotals:
+    """One bearing's damage-ledger totals since its last replacement (what a fleet row needs).
+
+    damage : Miner damage since ``since`` (whole segments starting at/after it plus the 1 s
+        buckets at/after it of a segment straddling it) [-]; damage_total : all history [-];
+    hours : spindle-running hours since ``since`` (samples / fs) [h]; revs : revolutions since
+        ``since``; t_first / t_last : first start / last end [epoch s] of the segments ending
+        at/after ``since`` (None if there are none); since : the replacement time or None.
+    """
+
+    bearing: str
+    damage: float
+    damage_total: float
+    hours: float
+    revs: float
+    since: float | None
+    t_first: float | None
+    t_last: float | None
+
+
+def bearing_totals(s: Session, machine_ids: Sequence[int]) -> dict[int, list[BearingTotals]]:
+    """:class:`BearingTotals` of every bearing of ``machine_ids`` (in first-seen order per
+    machine) in at most four statements whatever the number of machines and bearings.
+
+    The same quantities as :func:`replacement_time`, :func:`damage_since` and the per-row
+    sums of ``api.services.results.bearing_damage``, grouped in SQL: (1) the last reset event
+    per machine and bearing (NULL bearing = the whole spindle); (2) one grouped pass over the
+    ledger where "before the reset" is the OR over those events, so since = max(own event,
+    spindle event) needs no per-row subquery; (3) the segments straddling a reset and (4)
+    their 1 s buckets at/after it (only when some segment straddles one).
+    """
+    ids = list(machine_ids)
+    if not ids:
+        return {}
+    L = DamageLedger
+    events: list[tuple[int, str | None, float]] = [
+        (int(m), b, float(at)) for m, b, at in s.execute(
+            select(MaintenanceEvent.machine_id, MaintenanceEvent.bearing,
+                   func.max(MaintenanceEvent.at))
+            .where(MaintenanceEvent.machine_id.in_(ids), MaintenanceEvent.kind.in_(RESET_KINDS))
+            .group_by(MaintenanceEvent.machine_id, MaintenanceEvent.bearing))]
+
+    def applies(m: int, b: str | None) -> ColumnElement[bool]:
+        return and_(L.machine_id == m, true() if b is None else L.bearing == b)
+
+    before = or_(false(), *[and_(applies(m, b), L.t_start < at) for m, b, at in events])
+    ended = or_(false(), *[and_(applies(m, b), L.t_end < at) for m, b, at in events])
+    zero = literal(0.0)
+    rows = s.execute(
+        select(L.machine_id, L.bearing, func.min(L.id), func.sum(L.damage),
+               func.sum(case((before, zero), else_=L.damage)),
+               func.sum(case((before, zero), else_=L.running_s)),
+               func.sum(case((before, zero), else_=L.revs)),
+               func.min(case((ended, None), else_=L.t_start)),
+               func.max(case((ended, None), else_=L.t_end)))
+        .where(L.machine_id.in_(ids)).group_by(L.machine_id, L.bearing)).all()
+    since: dict[tuple[int, str | None], float] = {(m, b): at for m, b, at in events}
+
+    def since_of(m: int, b: str) -> float | None:
+        v = [x for x in (since.get((m, b)), since.get((m, None))) if x is not None]
+        return max(v) if v else None
+
+    extra: dict[tuple[int, str], tuple[float, float, float]] = {}
+    if events:
+        straddle = s.execute(select(L.machine_id, L.bearing, L.trace_id)
+                             .where(L.machine_id.in_(ids), before, ~ended)).all()
+        if straddle:
+            conds = [and_(BearingAgg.trace_id == t, BearingAgg.bearing == b,
+                          BearingAgg.bucket_t >= since_of(int(m), str(b)))
+                     for m, b, t in straddle]
+            for m, b, n, revs, dmg, fs in s.execute(
+                    select(BearingAgg.machine_id, BearingAgg.bearing,
+                           func.coalesce(func.sum(BearingAgg.n), 0),
+                           func.coalesce(func.sum(BearingAgg.revs), 0.0),
+                           func.coalesce(func.sum(BearingAgg.damage), 0.0), TraceRow.fs_hz)
+                    .join(TraceRow, TraceRow.id == BearingAgg.trace_id)
+                    .where(BearingAgg.level_s == 1, or_(*conds))
+                    .group_by(BearingAgg.machine_id, BearingAgg.bearing, BearingAgg.trace_id,
+                              TraceRow.fs_hz)):
+                h0, r0, d0 = extra.get((int(m), str(b)), (0.0, 0.0, 0.0))
+                extra[(int(m), str(b))] = (h0 + float(n) / float(fs) / 3600.0,
+                                           r0 + float(revs), d0 + float(dmg))
+    out: dict[int, list[BearingTotals]] = {}
+    for m, b, _first, total, dmg, run_s, revs, t_first, t_last in sorted(
+            rows, key=lambda r: (r[0], r[2])):
+        h, r, d = extra.get((int(m), str(b)), (0.0, 0.0, 0.0))
+        out.setdefault(int(m), []).append(BearingTotals(
+            bearing=str(b), damage=float(dmg or 0.0) + d, damage_total=float(total or 0.0),
+            hours=float(run_s or 0.0) / 3600.0 + h, revs=float(revs or 0.0) + r,
+            since=since_of(int(m), str(b)),
+            t_first=None if t_first is None else float(t_first),
+            t_last=None if t_last is None else float(t_last)))
+    return out
+
+
+def model_versions(s: Session, machine_ids: Sequence[int]) -> dict[int, int]:
+    """Current (newest) drive-model version per machine, one grouped statement."""
+    return {int(m): int(v) for m, v in s.execute(
+        select(DriveModelRow.machine_id, func.max(DriveModelRow.version))
+        .where(DriveModelRow.machine_id.in_(list(machine_ids)))
+        .group_by(DriveModelRow.machine_id))}
+
+
+def job_counts(s: Session, machine_ids: Sequence[int]) -> dict[int, dict[str, int]]:
+    """Jobs per machine and status, one grouped statement."""
+    out: dict[int, dict[str, int]] = {}
+    for m, st, n in s.execute(select(Job.machine_id, Job.status, func.count())
+                              .where(Job.machine_id.in_(list(machine_ids)))
+                              .group_by(Job.machine_id, Job.status)):
+        out.setdefault(int(m), {})[str(st)] = int(n)
+    return out
+
+
+def last_data_times(s: Session, machine_ids: Sequence[int]) -> dict[int, float]:
+    """End of the newest result per machine [epoch s], one grouped statement."""
+    return {int(m): float(t) for m, t in s.execute(
+        select(TraceResult.machine_id, func.max(TraceResult.t_end))
+        .where(TraceResult.machine_id.in_(list(machine_ids)))
+        .group_by(TraceResult.machine_id))}
 
 
 def results_in_range(s: Session, machine_id: int, t0: float, t1: float) -> Sequence[TraceResult]:

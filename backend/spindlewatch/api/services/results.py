@@ -12,6 +12,7 @@ for D > 0.05, S = 1 below (not the former two-parameter exp(ln 0.9 D^1.5)).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,6 @@ from spindlewatch.store.aggregates import downsample_minmax, pick_level
 from spindlewatch.store.models import (
     BearingAgg,
     DamageLedger,
-    Job,
     MaintenanceEvent,
     TraceResult,
     TraceRow,
@@ -141,14 +141,44 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+@dataclass(frozen=True)
+class Life:
+    """Residual life at the recent duty (module docstring): rate [1/h], duty [h/day], the
+    nominal/high/low damage states (loads x 1, 1 + 0.046, 1 - 0.046; damage ~ load^3) and the
+    ``life.residual.residual_life_band`` of them."""
+
+    rate: float
+    duty: float
+    nominal: Any
+    high: Any
+    low: Any
+    band: Any
+
+
+def residual_life(dmg: float, hours: float, t_from: float, t_last: float) -> Life | None:
+    """Residual life of a bearing with damage ``dmg`` [-] over ``hours`` running hours [h] of
+    data spanning epochs ``t_from`` (the replacement, or the first segment) .. ``t_last`` [s].
+
+    Duty = running hours per calendar day spanned, clipped to [1/60, 24] h/day. None without
+    running hours (no rate). Shared by GET /machines/{id}/damage and GET /fleet.
+    """
+    from spindlewatch.life.residual import DamageState, residual_life_band
+
+    if not hours > 0:
+        return None
+    rate = dmg / hours
+    span_days = max((t_last - t_from) / 86400.0, hours / 24.0)
+    duty = min(max(hours / span_days, 1.0 / 60.0), 24.0) if span_days > 0 else 24.0
+    up, dn = (1.0 + LOAD_DELTA) ** 3, (1.0 - LOAD_DELTA) ** 3
+    nom = DamageState(dmg, rate)
+    high = DamageState(dmg * up, rate * up)
+    low = DamageState(dmg * dn, rate * dn)
+    return Life(rate, duty, nom, high, low, residual_life_band(nom, high, low, duty))
+
+
 def bearing_damage(s: Session, machine_id: int, bearing: str) -> BearingDamage:
     """Damage since the last replacement, residual life with band and the survival forecast."""
-    from spindlewatch.life.residual import (
-        DamageState,
-        residual_life_band,
-        survival_forecast,
-        survival_probability,
-    )
+    from spindlewatch.life.residual import survival_forecast, survival_probability
 
     since = repos.replacement_time(s, machine_id, bearing)
     dmg = repos.damage_since(s, machine_id, bearing, since)
@@ -177,31 +207,27 @@ def bearing_damage(s: Session, machine_id: int, bearing: str) -> BearingDamage:
         d_cum.append(acc)
     if d_cum:
         d_cum[-1] = dmg
-    rate = dmg / hours if hours > 0 else None
+    life = residual_life(dmg, hours, since if since is not None else rows[0].t_start,
+                         max(r.t_end for r in rows)) if rows else None
     forecast: dict[str, list[float]] = {"t": t_cum, "damage": d_cum}
     residual = residual_days = res_low = res_high = None
-    if rate is not None and rows:
-        span_days = max((rows[-1].t_end - (since or rows[0].t_start)) / 86400.0, hours / 24.0)
-        duty = min(max(hours / span_days, 1.0 / 60.0), 24.0) if span_days > 0 else 24.0
-        up, dn = (1.0 + LOAD_DELTA) ** 3, (1.0 - LOAD_DELTA) ** 3
-        nom = DamageState(dmg, rate)
-        high = DamageState(dmg * up, rate * up)
-        low = DamageState(dmg * dn, rate * dn)
-        band = residual_life_band(nom, high, low, duty)
+    if life is not None:
+        band = life.band
         residual, residual_days = _finite(band.nominal.running_h), \
             _finite(band.nominal.calendar_days)
         res_low, res_high = _finite(band.low.running_h), _finite(band.high.running_h)
-        if rate > 0:
-            fc = survival_forecast(nom, high, low, duty, n_points=50)
+        if life.rate > 0:
+            fc = survival_forecast(life.nominal, life.high, life.low, life.duty, n_points=50)
             t_last = rows[-1].t_end
             forecast.update(future_t=(t_last + fc.days * 86400.0).tolist(),
                             future_damage=fc.damage.tolist(),
                             future_survival=fc.survival.tolist(),
                             future_survival_low=fc.survival_low.tolist(),
                             future_survival_high=fc.survival_high.tolist())
-        forecast["duty_h_per_day"] = [duty]
+        forecast["duty_h_per_day"] = [life.duty]
     return BearingDamage(bearing=bearing, damage=dmg, damage_total_history=total, since=since,
-                         revs=revs, operating_hours=hours, damage_rate_per_hour=rate,
+                         revs=revs, operating_hours=hours,
+                         damage_rate_per_hour=None if life is None else life.rate,
                          residual_life_hours=residual, residual_life_days=residual_days,
                          residual_life_low_hours=res_low, residual_life_high_hours=res_high,
                          survival_probability=float(survival_probability(dmg)),
@@ -217,25 +243,45 @@ def damage(s: Session, machine_id: int) -> DamageOut:
 
 
 def fleet(s: Session) -> FleetOut:
+    """Every machine with its worst bearing (largest damage since replacement; the first in
+    first-seen order on a tie), model version, last data and job counts.
+
+    A constant number of statements whatever the fleet size (at most eight: machines, model
+    versions, job counts, last data, and ``repos.bearing_totals``), where the former loop ran
+    ~8 per bearing and 3 per machine. The figures are those of GET /machines/{id}/damage for
+    that bearing (same residual-life rule, :func:`residual_life`).
+    """
+    from spindlewatch.life.residual import survival_probability
+
+    ms = repos.list_machines(s)
+    ids = [m.id for m in ms]
+    versions = repos.model_versions(s, ids)
+    counts = repos.job_counts(s, ids)
+    last = repos.last_data_times(s, ids)
+    totals = repos.bearing_totals(s, ids)
     out = []
-    for m in repos.list_machines(s):
-        cur = repos.current_model(s, m.id)
-        worst: BearingDamage | None = None
-        for b in repos.bearing_names(s, m.id):
-            bd = bearing_damage(s, m.id, b)
-            if worst is None or bd.damage > worst.damage:
-                worst = bd
-        counts = dict(s.execute(select(Job.status, func.count()).where(Job.machine_id == m.id)
-                                .group_by(Job.status)).tuples().all())
+    for m in ms:
+        worst: repos.BearingTotals | None = None
+        for bt in totals.get(m.id, []):
+            if worst is None or bt.damage > worst.damage:
+                worst = bt
+        life = None
+        if worst is not None and worst.t_first is not None and worst.t_last is not None:
+            life = residual_life(worst.damage, worst.hours,
+                                 worst.since if worst.since is not None else worst.t_first,
+                                 worst.t_last)
+        jc = counts.get(m.id, {})
         out.append(FleetMachine(
-            id=m.id, name=m.name, model_version=cur.version if cur else None,
+            id=m.id, name=m.name, model_version=versions.get(m.id),
             worst_bearing=worst.bearing if worst else None,
             worst_damage=worst.damage if worst else None,
-            worst_residual_life_hours=worst.residual_life_hours if worst else None,
-            worst_survival_probability=worst.survival_probability if worst else None,
-            last_data_at=repos.last_data_at(s, m.id),
-            jobs_unfinished=counts.get("queued", 0) + counts.get("running", 0),
-            jobs_failed=counts.get("failed", 0)))
+            worst_residual_life_hours=None if life is None
+            else _finite(life.band.nominal.running_h),
+            worst_survival_probability=float(survival_probability(worst.damage)) if worst
+            else None,
+            last_data_at=last.get(m.id),
+            jobs_unfinished=jc.get("queued", 0) + jc.get("running", 0),
+            jobs_failed=jc.get("failed", 0)))
     return FleetOut(machines=out)
 
 
