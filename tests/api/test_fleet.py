@@ -43,7 +43,7 @@ def _seed(svc: RunningService, mid: int, k: int) -> float:
     n_seg = 0 if k % 7 == 6 else 2 + k % 3  # every 7th machine has no data at all
     last = 0.0
     with svc.state.db.session() as s:
-        for v in range(k % 3):  # 0, 1 or 2 model versions
+        for _ in range(k % 3):  # 0, 1 or 2 model versions
             repos.add_model(s, mid, "{}", None, {})  # type: ignore[arg-type]
         for i in range(n_seg):
             t_start = float(T0 + 1000 * k + 100 * i)

@@ -81,6 +81,10 @@ class JobOut(BaseModel):
     started_at: str | None
     finished_at: str | None
     run_seconds: float | None
+    detail: str | None = Field(None, description=(
+        "what the job is doing or waiting for, in words: e.g. 'waiting for identification job "
+        "7 (running, attempt 1 of 3)' while the machine's first drive model is being "
+        "identified, the retry after a failed attempt, the model version it ran with"))
 
 
 class BatchOut(BaseModel):

@@ -307,14 +307,11 @@ def _record(state: ServiceState, machine_id: int, key: str, sha: str, digest: st
         with state.db.session() as s:
             waits: int | None = None
             version: int | None = None
-            if p.kind == "process":
-                cur = repos.current_model(s, machine_id)
-                pending = repos.pending_identification(s, machine_id)
+            if p.kind == "process":  # pinned to the model current now, else wait for the first
+                version, pending = repos.model_for_new_process(s, machine_id)
                 if pending is not None:
                     waits = pending.id
-                elif cur is not None:
-                    version = cur.version
-                else:
+                elif version is None:
                     raise Problem(409, "no-drive-model", "No drive model",
                                   f"machine {machine_id} has no drive model yet, so a process "
                                   "trace cannot be estimated",

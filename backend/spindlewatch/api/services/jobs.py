@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from sqlalchemy import select
+from sqlalchemy.orm import object_session
 
 from spindlewatch.api.deps import ServiceState
 from spindlewatch.api.problems import Problem, field_error
@@ -13,6 +14,35 @@ from spindlewatch.store.models import Batch, Job, TraceRow
 from spindlewatch.store.repos import as_utc
 
 
+def detail(j: Job) -> str:
+    """The job's state in words (``JobOut.detail``): above all, a job queued behind the
+    identification of the machine's first drive model says so, with that job's state."""
+    tries = f"attempt {j.attempts} of {j.max_attempts}"
+    if j.status == "queued" and j.depends_on is not None:
+        s = object_session(j)
+        dep = s.get(Job, j.depends_on) if s is not None else None
+        state = "" if dep is None else \
+            f" ({dep.status}, attempt {dep.attempts} of {dep.max_attempts})"
+        what = "diagnoses the model" if j.kind == "diagnose" else \
+            "is estimated with the drive model version"
+        return (f"waiting for identification job {j.depends_on}{state}: the machine had no "
+                f"drive model when this job was created, so it {what} that job produces; it "
+                "starts when that job is done and fails if that job fails for good")
+    if j.status == "queued" and j.attempts > 0:
+        first = (j.error or "").strip().splitlines()[:1]
+        return f"queued for a retry after {tries} failed: {first[0] if first else 'error'}"
+    if j.status == "queued":
+        return "queued, waiting for a worker"
+    if j.status == "running":
+        return f"running ({tries})"
+    if j.status == "done":
+        model = f" with drive model v{j.model_version}" if j.model_version is not None and \
+            j.kind == "process" else ""
+        return f"done{model} after {j.attempts} attempt(s)"
+    first = (j.error or "").strip().splitlines()[:1]
+    return f"failed after {j.attempts} attempt(s): {first[0] if first else 'no error text'}"
+
+
 def out(j: Job) -> JobOut:
     return JobOut(id=j.id, machine_id=j.machine_id, kind=j.kind, trace_id=j.trace_id,
                   status=j.status,
@@ -20,7 +50,8 @@ def out(j: Job) -> JobOut:
                   error=j.error, model_version=j.model_version, depends_on=j.depends_on,
                   batch_id=j.batch_id, result=j.result or {},
                   created_at=as_utc(j.created_at) or "", started_at=as_utc(j.started_at),
-                  finished_at=as_utc(j.finished_at), run_seconds=j.run_seconds)
+                  finished_at=as_utc(j.finished_at), run_seconds=j.run_seconds,
+                  detail=detail(j))
 
 
 def batch_out(b: Batch, counts: dict[str, int]) -> BatchOut:
