@@ -50,7 +50,10 @@ def backward_diff2(x: FloatArray, fs: float) -> FloatArray:
     if x.shape[0] < 3:
         d[:] = 0.0
         return d
-    d[2:] = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    # in place, the operations of (x[2:] - 2.0 * x[1:-1]) + x[:-2] in that order (same bits)
+    np.multiply(x[1:-1], 2.0, out=d[2:])
+    np.subtract(x[2:], d[2:], out=d[2:])
+    d[2:] += x[:-2]
     d[2:] *= fs * fs
     d[:2] = d[2]
     return d

@@ -49,15 +49,16 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+import numba
 import numpy as np
 import numpy.typing as npt
-from scipy.signal import lfilter
 
 from spindlewatch.drive.crossref import ROUGH_COEFFICIENTS
 from spindlewatch.drive.cutting_model import MillingGeometry, milling_regressors
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
 
 
 
@@ -152,27 +153,80 @@ def reconstruct(known_force_n: FloatArray, *, known_axis: str, stalled_q: BoolAr
     window = np.zeros(n, np.bool_)
     scale = np.ones(n)
     # runs of the condition at least one averaging window long, each processed on its own
-    # (every quantity is causal within the run; the forgetting restarts at the run's start)
+    # (every quantity is causal within the run; the forgetting restarts at the run's start);
+    # all runs at once on the concatenation of their samples, the running sums restarted per run
     d = np.diff(np.concatenate([[0], cond.astype(np.int8), [0]]))
     starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    for i0, i1 in zip(starts, stops, strict=True):
-        if i1 - i0 < m:
-            continue
-        sl = slice(int(i0), int(i1))
-        f, w, sc = _run(np.asarray(known_force_n[sl], np.float64),
-                        np.asarray(own_force_n[sl], np.float64), known_axis, breakaway_n,
-                        rev[sl], vx_mm_s[sl], vy_mm_s[sl], fs, m, o)
-        force[sl], window[sl], scale[sl] = f, w, sc
+    keep = stops - starts >= m
+    starts, stops = starts[keep], stops[keep]
+    if starts.size == 0:
+        return StalledResult(force, window, scale)
+    lengths = stops - starts
+    seg = np.cumsum(lengths) - lengths  # run starts in the concatenation
+    idx = np.arange(int(lengths.sum())) + np.repeat(starts - seg, lengths)
+    f, w, sc = _run(np.asarray(known_force_n, np.float64)[idx],
+                    np.asarray(own_force_n, np.float64)[idx], known_axis, breakaway_n,
+                    rev[idx], np.asarray(vx_mm_s, np.float64)[idx],
+                    np.asarray(vy_mm_s, np.float64)[idx], fs, m, o, seg)
+    force[idx], window[idx], scale[idx] = f, w, sc
     return StalledResult(force, window, scale)
+
+
+@numba.njit(cache=True, nogil=True)
+def _seg_trailing_mean(x: FloatArray, seg: IntArray, m: int) -> FloatArray:
+    """:func:`trailing_mean` restarted at every run start ``seg`` (sorted, seg[0] = 0): the
+    same running sum and the same operations as per-run np.cumsum, bit for bit."""
+    n = x.shape[0]
+    out = np.empty(n)
+    cs = np.empty(n)
+    r = 0
+    acc = 0.0
+    a = 0
+    for i in range(n):
+        if r < seg.shape[0] and i == seg[r]:
+            a = i
+            acc = 0.0
+            r += 1
+        acc += x[i]
+        cs[i] = acc
+        k = i - a
+        if k >= m:
+            out[i] = (acc - cs[i - m]) / m
+        else:
+            out[i] = acc / (k + 1)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _seg_forgetting(x: FloatArray, seg: IntArray, lam: float) -> FloatArray:
+    """EW_lambda(x) = lfilter([1 - lam], [1, -lam], x) restarted from zero state at every run
+    start ``seg`` (the operations of scipy's direct form II transposed, bit for bit)."""
+    n = x.shape[0]
+    y = np.empty(n)
+    b0 = 1.0 - lam
+    r = 0
+    z = 0.0
+    for i in range(n):
+        if r < seg.shape[0] and i == seg[r]:
+            z = 0.0
+            r += 1
+        yi = x[i] * b0 + z
+        y[i] = yi
+        z = lam * yi
+    return y
 
 
 def _run(fp: FloatArray, fq: FloatArray, known_axis: str, breakaway_n: float, rev: FloatArray,
          vx: FloatArray, vy: FloatArray, fs: float, m: int,
-         o: StalledAxisOptions) -> tuple[FloatArray, BoolArray, FloatArray]:
-    """One run of the stall condition: (force, window, s), module doc."""
+         o: StalledAxisOptions, seg: IntArray | None = None
+         ) -> tuple[FloatArray, BoolArray, FloatArray]:
+    """Runs of the stall condition, concatenated, starting at ``seg`` (default: one run):
+    (force, window, s), module doc."""
     n = fp.shape[0]
-    fpm = trailing_mean(fp, m)
-    window = (np.arange(n) >= m - 1) & (np.abs(fpm) > o.min_force_n)
+    seg = np.zeros(1, np.int64) if seg is None else np.asarray(seg, np.int64)
+    fpm = _seg_trailing_mean(fp, seg, m)
+    age = np.arange(n) - np.repeat(seg, np.diff(np.append(seg, n)))
+    window = (age >= m - 1) & (np.abs(fpm) > o.min_force_n)
     c = np.hypot(vx, vy) / (o.geometry.teeth * np.maximum(rev, 1e-12))
     alpha = np.arctan2(vy, vx)
     mx, my = (np.asarray(v) for v in feed_frame_means(o.geometry))
@@ -183,16 +237,16 @@ def _run(fp: FloatArray, fq: FloatArray, known_axis: str, breakaway_n: float, re
     ca, sa = np.cos(alpha), np.sin(alpha)
     gx, gy = fx * ca - fy * sa, fx * sa + fy * ca
     own, other = (gx, gy) if known_axis == "x" else (gy, gx)
-    b = trailing_mean(own, m)
+    b = _seg_trailing_mean(np.ascontiguousarray(own), seg, m)
     lam = math.exp(-1.0 / (o.memory_s * fs))
     wf = window.astype(np.float64)
-    ew_bb = lfilter([1.0 - lam], [1.0, -lam], wf * b * b)
-    ew_bf = lfilter([1.0 - lam], [1.0, -lam], wf * b * fpm)
+    ew_bb = _seg_forgetting(wf * b * b, seg, lam)
+    ew_bf = _seg_forgetting(wf * b * fpm, seg, lam)
     i_d = ew_bb / o.force_sigma_n ** 2
     i_p = 0.0 if math.isinf(o.prior_sigma) else 1.0 / o.prior_sigma ** 2
     q = np.divide(ew_bf, ew_bb, out=np.ones_like(ew_bb), where=ew_bb > 0)
     s = np.divide(i_d * q + i_p, i_d + i_p, out=np.ones_like(q), where=(i_d + i_p) > 0)
     mean_q = s * other
-    fq_m = trailing_mean(fq, m)
+    fq_m = _seg_trailing_mean(fq, seg, m)
     pred = np.clip(mean_q, fq_m - breakaway_n, fq_m + breakaway_n) + (fq - fq_m)
     return np.where(window, pred, 0.0), window, np.asarray(s, np.float64)

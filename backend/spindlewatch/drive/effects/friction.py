@@ -63,19 +63,39 @@ class FrictionParams:
 
     def curve(self, v: FloatArray) -> FloatArray:
         """Speed-dependent part only (no position term) at axis speed ``v`` [mm/s] -> [N*m]."""
-        s = np.tanh(v / self.sign_speed_mm_s)
-        out = self.coulomb_nm * s + self.viscous_nm_s_per_mm * v
+        v1 = np.atleast_1d(np.asarray(v, dtype=np.float64))
+        return self._curve(v1, self._sign(v1)).reshape(np.shape(v))
+
+    def _sign(self, v: FloatArray) -> FloatArray:
+        """s(v) = tanh(v / v_eps) [-]."""
+        s = np.divide(v, self.sign_speed_mm_s)
+        return np.asarray(np.tanh(s, out=s), dtype=np.float64)
+
+    def _curve(self, v: FloatArray, s: FloatArray) -> FloatArray:
+        """c1 s + c4 v + c2 s exp(-|v| / v_s) with s = s(v) given; in place where possible
+        (the operations and their order of the plain formula, so the same numbers)."""
+        out = np.multiply(s, self.coulomb_nm)
+        t = np.multiply(v, self.viscous_nm_s_per_mm)
+        out += t
         if self.stribeck_nm != 0.0:
-            out += self.stribeck_nm * s * np.exp(-np.abs(v) / self.stribeck_speed_mm_s)
-        return np.asarray(out, dtype=np.float64)
+            np.abs(v, out=t)
+            np.negative(t, out=t)
+            t /= self.stribeck_speed_mm_s
+            np.exp(t, out=t)
+            u = np.multiply(s, self.stribeck_nm)
+            u *= t
+            out += u
+        return out
 
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
         """Friction torque [N*m] from the actual speed and position."""
-        v = sig.v_act
-        out = self.curve(v)
+        v = np.asarray(sig.v_act, dtype=np.float64)
+        s = self._sign(v)
+        out = self._curve(v, s)
         if self.pos_knots_mm:
-            s = np.tanh(v / self.sign_speed_mm_s)
-            out += s * np.interp(sig.pos_mm, self.pos_knots_mm, self.pos_values_nm)
+            g = np.interp(sig.pos_mm, self.pos_knots_mm, self.pos_values_nm)
+            g *= s
+            out += g
         return out
 
 

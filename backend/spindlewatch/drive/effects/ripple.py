@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numba
 import numpy as np
 
 from spindlewatch.drive.effects.base import (
@@ -50,14 +51,26 @@ def _table(harm: tuple[int, ...], c: tuple[float, ...], s: tuple[float, ...]) ->
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def _periodic_eval_into(out: FloatArray, angle: FloatArray, table: FloatArray) -> None:
+    """out[n] += lo + frac (table[i + 1] - lo), u = angle TABLE_N / (2 pi), i = floor(u) mod
+    TABLE_N, frac = u - floor(u), lo = table[i]: linear interpolation in a uniform table over
+    one period, one pass without temporaries (same operations as the array form)."""
+    scale = TABLE_N / (2 * math.pi)
+    for n in range(angle.shape[0]):
+        u = angle[n] * scale
+        fl = math.floor(u)
+        frac = u - fl
+        i = np.int64(fl) % TABLE_N
+        lo = table[i]
+        out[n] += lo + frac * (table[i + 1] - lo)
+
+
 def _periodic_eval(angle: FloatArray, table: FloatArray) -> FloatArray:
     """Linear interpolation in a uniform table over one period (no search: index arithmetic)."""
-    u = angle * (TABLE_N / (2 * math.pi))
-    fl = np.floor(u)
-    frac = u - fl
-    i = fl.astype(np.int64) % TABLE_N
-    lo = table[i]
-    return np.asarray(lo + frac * (table[i + 1] - lo), dtype=np.float64)
+    out = np.zeros(angle.shape[0])
+    _periodic_eval_into(out, np.ascontiguousarray(angle, dtype=np.float64), table)
+    return out
 
 
 @dataclass(frozen=True)
@@ -79,13 +92,13 @@ class RippleParams:
         """Ripple torque [N*m] at the actual motor and screw angles."""
         out = np.zeros(sig.n)
         if self.motor_harmonics:
-            out += _periodic_eval(sig.motor_angle_rad,
-                                  _table(self.motor_harmonics, self.motor_cos_nm,
-                                         self.motor_sin_nm))
+            _periodic_eval_into(out, np.ascontiguousarray(sig.motor_angle_rad, dtype=np.float64),
+                                _table(self.motor_harmonics, self.motor_cos_nm,
+                                       self.motor_sin_nm))
         if self.screw_harmonics:
-            out += _periodic_eval(sig.screw_angle_rad,
-                                  _table(self.screw_harmonics, self.screw_cos_nm,
-                                         self.screw_sin_nm))
+            _periodic_eval_into(out, np.ascontiguousarray(sig.screw_angle_rad, dtype=np.float64),
+                                _table(self.screw_harmonics, self.screw_cos_nm,
+                                       self.screw_sin_nm))
         return out
 
     def periods_mm(self, lead_mm: float, gear_ratio: float) -> list[tuple[str, int, float, float]]:

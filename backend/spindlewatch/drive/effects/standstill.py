@@ -53,11 +53,20 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numba
 import numpy as np
-from scipy.signal import lfilter
+import numpy.typing as npt
 
 from spindlewatch.drive.effects.base import BoolArray, ChainContext, FitContext, Fitted, FloatArray
 from spindlewatch.drive.signals import AxisSignals, settled_rest
+
+IntArray = npt.NDArray[np.int64]
+
+HOLD_S = 10.0
+"""Default hold of the captured offset [s] (was 45 s). Measured (``python -m benchmarks
+standstill_hold``): X/Y force accuracy on both example machines unchanged to 0.01 points from
+45 s down to 10 s (5 s: gantry X +0.05 points; 2 s: +0.6), while the memory, hence the streaming
+warm-up, drops from 55 s to 20 s."""
 
 
 def window_sum(r: FloatArray, t: FloatArray, fs: float, W: int, m: np.ndarray) -> FloatArray:
@@ -85,10 +94,62 @@ def window_sum(r: FloatArray, t: FloatArray, fs: float, W: int, m: np.ndarray) -
     return np.asarray(out, dtype=np.float64)
 
 
+@numba.njit(cache=True, nogil=True)
+def _capture_offsets(out: FloatArray, resid: FloatArray, tau: FloatArray, s0: IntArray,
+                     e0: IntArray, cum: FloatArray, captured_run: FloatArray,
+                     load_run: FloatArray, held_run: FloatArray, D: int, C: int, hold_n: float,
+                     fade_n: float, erase: float, clip_held: bool, erasable: bool) -> None:
+    """Capture-mode output on the standstill samples of every run r = [s0[r], e0[r]) (module
+    doc), age = n - s0[r] [samples]::
+
+        held = tau - L_r (age < D);  cum_r[q] / (q + 1) - L_r (age < D + C, q = age - D);
+               held_run_r otherwise;  clipped to +-B
+        fade = clip(1 - (age - hold_n) / fade_n, 0, 1) * clip(1 - max_{run so far} dev / B, 0, 1)
+        dev  = 0 (age < D + C), |tau - captured_run_r| otherwise
+        out[n] = resid[n] - (tau[n] - held * fade)
+
+    Sequential over each run (the running maximum), hence compiled; the same floating-point
+    operations as the array formulation it replaced (tests/drive/test_fast_paths.py)."""
+    for r in range(s0.shape[0]):
+        a = s0[r]
+        runmax = 0.0
+        for i in range(a, e0[r]):
+            age = i - a
+            if age < D:
+                held = tau[i] - load_run[r]
+            elif age < D + C:
+                q = min(max(age - D, 0), C - 1)
+                held = cum[r, q] / (q + 1) - load_run[r]
+            else:
+                held = held_run[r]
+            if clip_held:
+                held = min(max(held, -erase), erase)
+            fade = min(max(1.0 - (age - hold_n) / fade_n, 0.0), 1.0)
+            if erasable:
+                if age >= D + C:
+                    runmax = max(runmax, abs(tau[i] - captured_run[r]))
+                fade = fade * min(max(1.0 - runmax / erase, 0.0), 1.0)
+            out[i] = resid[i] - (tau[i] - held * fade)
+
+
+@numba.njit(cache=True, nogil=True)
+def _first_order(x: FloatArray, b0: float, p: float) -> FloatArray:
+    """y[n] = b0 x[n] + p y[n-1], y[-1] = 0: the operations of scipy's lfilter([b0], [1, -p])
+    (direct form II transposed: y = x b0 + z, z = x 0 - y (-p)), bit for bit."""
+    y = np.empty(x.shape[0])
+    z = 0.0
+    for i in range(x.shape[0]):
+        yi = x[i] * b0 + z
+        y[i] = yi
+        z = p * yi
+    return y
+
+
 def pt1(x: FloatArray, time_constant_s: float, fs: float) -> FloatArray:
-    """First-order delay y' = (x - y)/T_n, exact discretisation (step invariant), zero state."""
+    """First-order delay y' = (x - y)/T_n, exact discretisation (step invariant), zero state:
+    y[n] = (1 - p) x[n] + p y[n-1], p = exp(-1 / (fs T_n))."""
     p = math.exp(-1.0 / (fs * time_constant_s))
-    return np.asarray(lfilter([1.0 - p], [1.0, -p], x), dtype=np.float64)
+    return _first_order(np.ascontiguousarray(x, dtype=np.float64), 1.0 - p, p)
 
 
 @dataclass(frozen=True)
@@ -109,7 +170,7 @@ class StandstillParams:
     mode: str = "capture"
     capture_s: float = 0.1
     capture_delay_s: float = 0.0
-    hold_s: float = 45.0
+    hold_s: float = HOLD_S
     fade_s: float = 5.0
     window_s: float = 0.5
     erase_nm: float = math.inf
@@ -197,30 +258,13 @@ class StandstillParams:
         if math.isfinite(self.erase_nm):
             # a held friction cannot exceed the breakaway range
             held_run = np.clip(held_run, -self.erase_nm, self.erase_nm)
-        # per standstill sample
-        lengths = e0 - s0
-        rid = np.repeat(np.arange(s0.size), lengths)
-        age = np.arange(rid.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-        ii = s0[rid] + age
-        early = age < D + C
-        settling = age < D
-        q = np.clip(age - D, 0, C - 1)
-        captured = np.where(early, cum[rid, q] / (q + 1), captured_run[rid])
-        # while the held torque still builds up (age < D) the load is taken as continuing
-        # from before the stop: the held part is whatever the torque carries beyond it
-        held = np.where(settling, tau[ii] - load_run[rid],
-                        np.where(early, captured - load_run[rid], held_run[rid]))
-        if math.isfinite(self.erase_nm):
-            held = np.clip(held, -self.erase_nm, self.erase_nm)
-        fade = np.clip(1.0 - (age - self.hold_s * fs) / max(self.fade_s * fs, 1.0), 0.0, 1.0)
-        if math.isfinite(self.erase_nm) and self.erase_nm > 0:
-            # presliding erased by load: once the torque has left its value at the stop by the
-            # breakaway range, the held friction is gone for the rest of the run
-            dev = np.where(early, 0.0, np.abs(tau[ii] - captured_run[rid]))
-            big = float(dev.max()) + 1.0 if dev.size else 1.0
-            runmax = np.maximum.accumulate(rid * big + dev) - rid * big
-            fade = fade * np.clip(1.0 - runmax / self.erase_nm, 0.0, 1.0)
-        out[ii] = ctx.residual[ii] - (tau[ii] - held * fade)
+        # per standstill sample: one pass per run (the running max of the erasure is sequential)
+        erase = float(self.erase_nm)
+        _capture_offsets(out, np.ascontiguousarray(ctx.residual, dtype=np.float64),
+                         np.ascontiguousarray(tau, dtype=np.float64), s0, e0, cum, captured_run,
+                         load_run, held_run, D, C, float(self.hold_s * fs),
+                         float(max(self.fade_s * fs, 1.0)), erase, math.isfinite(erase),
+                         math.isfinite(erase) and erase > 0)
         return out
 
 
@@ -279,7 +323,7 @@ def fit_standstill(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fi
         else:
             delay = float(cands[-1])
     p = StandstillParams(T, float(o.get("threshold_mm_s", 0.05)), str(o.get("mode", "capture")),
-                         cap, delay, float(o.get("hold_s", 45.0)),
+                         cap, delay, float(o.get("hold_s", HOLD_S)),
                          float(o.get("fade_s", 5.0)), float(o.get("window_s", 0.5)),
                          float(o.get("erase_nm", erase)))
     st = p.mask(sig)
