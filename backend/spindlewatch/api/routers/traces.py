@@ -23,9 +23,28 @@ from spindlewatch.store.repos import as_utc
 
 router = APIRouter(prefix="/api/v1", tags=["traces"])
 
+_FORM_SCHEMA = {
+    "type": "object", "required": ["file"],
+    "properties": {
+        "file": {"type": "string", "format": "binary", "description": (
+            "the trace file (CSV, gzip CSV or Parquet); its format from the part's Content-Type "
+            "or, if that is missing or application/octet-stream, its file name "
+            "(*.csv, *.csv.gz, *.parquet)")},
+        "kind": {"type": "string", "enum": ["process", "identification"]},
+        "torque_signal": {"type": "string", "enum": ["actual", "setpoint"]},
+        "position_side": {"type": "string", "enum": ["load", "motor"]},
+        "tool_length_mm": {"type": "number", "minimum": 0, "maximum": 1000},
+        "torque_unit": {"type": "string", "maxLength": 20},
+        "position_unit": {"type": "string", "maxLength": 20},
+        "start_time": {"type": "string", "description": "ISO 8601 with offset, or epoch s"},
+    },
+    "additionalProperties": False,
+}
 _BODY = {"requestBody": {"required": True, "content": {
-    ct: {"schema": {"type": "string", "format": "binary"}} for ct in
-    ("text/csv", "application/gzip", "application/vnd.apache.parquet")}}}
+    **{ct: {"schema": {"type": "string", "format": "binary"}} for ct in
+       ("text/csv", "application/gzip", "application/vnd.apache.parquet")},
+    "multipart/form-data": {"schema": _FORM_SCHEMA}}}}
+_REQ = ("required: here, or as a form field of a multipart body")
 
 
 @router.post("/machines/{machine_id}/traces", status_code=202, response_model=UploadAccepted,
@@ -33,30 +52,42 @@ _BODY = {"requestBody": {"required": True, "content": {
                                                    "description": "Idempotent replay"}})
 async def upload_trace(
     machine_id: IdPath, request: Request, state: StateDep, response: Response,
-    kind: Annotated[TraceKind, Query(description="process | identification")],
-    torque_signal: Annotated[TorqueSignal, Query(
-        description="what the torque column holds: actual torque or the torque setpoint")],
-    position_side: Annotated[PositionSide, Query(
-        description="positions from the load side (direct) or motor side (indirect)")],
+    kind: Annotated[TraceKind | None, Query(description=f"process | identification ({_REQ})")]
+    = None,
+    torque_signal: Annotated[TorqueSignal | None, Query(
+        description=f"what the torque column holds: actual torque or the torque setpoint "
+                    f"({_REQ})")] = None,
+    position_side: Annotated[PositionSide | None, Query(
+        description=f"positions from the load side (direct) or motor side (indirect) "
+                    f"({_REQ})")] = None,
     tool_length_mm: Annotated[float | None, Query(
         ge=0, le=1000, description="tool gauge length [mm] if the file has no column")] = None,
-    torque_unit: Annotated[str, Query(max_length=20, description="must be N*m")] = "N*m",
-    position_unit: Annotated[str, Query(max_length=20, description="must be mm")] = "mm",
+    torque_unit: Annotated[str | None, Query(max_length=20,
+                                             description="must be N*m (default)")] = None,
+    position_unit: Annotated[str | None, Query(max_length=20,
+                                               description="must be mm (default)")] = None,
     start_time: Annotated[datetime | None, Query(
         description="wall-clock time of trace time 0 (ISO 8601); default now")] = None,
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key")] = None,
 ) -> UploadAccepted:
-    """Upload a v1 trace (CSV, gzip CSV or Parquet body); 202 with the trace and job ids.
+    """Upload a v1 trace; 202 with the trace and job ids.
 
-    Validated in full before anything is stored; an identification trace yields a new drive
-    model version, a process trace is estimated with the model current at upload.
+    The body is the file itself (Content-Type text/csv, application/gzip or
+    application/vnd.apache.parquet; metadata in the query) or a multipart/form-data form
+    (``curl -F file=@trace.csv -F kind=process ...``: one part ``file``, metadata as form
+    fields or query parameters). Both are streamed to disk and validated in full before
+    anything is stored; an identification trace yields a new drive model version, a process
+    trace is estimated with the model version current at its upload (with no model yet, it
+    waits for the pending first identification).
     """
-    params = ingest.UploadParams(kind, tool_length_mm, torque_signal, position_side,
-                                 torque_unit, position_unit, start_time)
+    query = ingest.UploadMeta(kind=kind, torque_signal=torque_signal,
+                              position_side=position_side, tool_length_mm=tool_length_mm,
+                              torque_unit=torque_unit, position_unit=position_unit,
+                              start_time=start_time)
     answer, replayed = await ingest.upload(
         state, machine_id, request.stream(), request.headers.get("content-type"),
         request.headers.get("content-encoding"), request.headers.get("content-length"),
-        params, idempotency_key)
+        query, idempotency_key)
     if replayed:
         response.status_code = 200
     response.headers["Location"] = answer.links["job"]

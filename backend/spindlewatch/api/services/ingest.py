@@ -6,6 +6,11 @@ file under the size limit while hashing (413) -> Idempotency-Key replay -> full 
 file (422, every problem with row, column and fix) and against the machine -> canonical Parquet
 moved into the blob store -> trace row, job row and idempotency row in ONE transaction -> job
 submitted. If the transaction fails the blob is deleted; staging files are always removed.
+
+The body is either the raw file (Content-Type = its format, metadata in the query) or a
+multipart/form-data form (``upload_form``: one ``file`` part streamed to the same staging file,
+metadata as form fields or query parameters); both give the same stored trace, the same
+validation and errors, and the same Idempotency-Key digest (body sha256 + metadata).
 """
 
 from __future__ import annotations
@@ -13,13 +18,14 @@ from __future__ import annotations
 import hashlib
 import math
 import uuid
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Collection
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from starlette.concurrency import run_in_threadpool
@@ -27,6 +33,7 @@ from starlette.concurrency import run_in_threadpool
 from spindlewatch.api.deps import ServiceState
 from spindlewatch.api.problems import Problem, field_error, not_found
 from spindlewatch.api.schemas import PositionSide, TorqueSignal, TraceKind, UploadAccepted
+from spindlewatch.api.services import upload_form
 from spindlewatch.machine import MachineDescription
 from spindlewatch.store import repos
 from spindlewatch.store.models import IdempotencyKey, Job, Machine, TraceRow, utcnow
@@ -64,6 +71,66 @@ class UploadParams:
     start_time: datetime | None
 
 
+REQUIRED = {"kind": "process|identification", "torque_signal": "actual|setpoint",
+            "position_side": "load|motor"}
+
+
+class UploadMeta(BaseModel):
+    """Upload metadata as given (query parameters or form fields), each optional here: which
+    are required, and the defaults, are applied by :func:`resolve`."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: TraceKind | None = None
+    torque_signal: TorqueSignal | None = None
+    position_side: PositionSide | None = None
+    tool_length_mm: float | None = Field(None, ge=0, le=1000)
+    torque_unit: str | None = Field(None, max_length=20)
+    position_unit: str | None = Field(None, max_length=20)
+    start_time: datetime | None = None
+
+
+def resolve(query: UploadMeta, form: dict[str, str] | None = None) -> UploadParams:
+    """The upload's :class:`UploadParams` from the query and (multipart) the form fields.
+
+    A value may come from either; given in both it must agree (422 ``form.<name>``). Missing
+    kind / torque_signal / position_side: 422 naming where to add it.
+    """
+    errors = []
+    merged = query.model_dump()
+    if form is not None:
+        try:
+            fields = UploadMeta.model_validate(form)
+        except ValidationError as e:
+            raise Problem(422, "invalid-upload-form", "Invalid upload form",
+                          f"{e.error_count()} form field(s) are invalid",
+                          [field_error("form." + ".".join(str(x) for x in err["loc"]),
+                                       err["msg"], "correct the field as the message says")
+                           for err in e.errors()]) from e
+        for name, v in fields.model_dump().items():
+            if v is None:
+                continue
+            if merged[name] is not None and merged[name] != v:
+                errors.append(field_error(f"form.{name}", "differs from the query parameter",
+                                          f"give {name} once (form field or query)"))
+            merged[name] = v
+    for name, values in REQUIRED.items():
+        if merged[name] is None:
+            where = "form" if form is not None else "query"
+            how = f"-F {name}=... (or ?{name}=...)" if form is not None else f"?{name}=..."
+            errors.append(field_error(f"{where}.{name}", "Field required",
+                                      f"add {name} ({values}) as {how}"))
+    if errors:
+        raise Problem(422, "invalid-upload-metadata", "Invalid upload metadata",
+                      "the upload metadata is invalid", errors)
+    return UploadParams(merged["kind"], merged["tool_length_mm"], merged["torque_signal"],
+                        merged["position_side"], merged["torque_unit"] or "N*m",
+                        merged["position_unit"] or "mm", merged["start_time"])
+
+
+def is_multipart(content_type: str | None) -> bool:
+    return (content_type or "").split(";")[0].strip().lower() == "multipart/form-data"
+
+
 def media_format(content_type: str | None, content_encoding: str | None) -> str:
     """The trace format of a request's Content-Type (415 problem if unsupported)."""
     ct = (content_type or "").split(";")[0].strip().lower()
@@ -89,22 +156,27 @@ def media_format(content_type: str | None, content_encoding: str | None) -> str:
     return fmt
 
 
-def check_units(p: UploadParams) -> None:
+def check_units(p: UploadParams, form_fields: Collection[str] = ()) -> None:
+    """422 on units other than N*m / mm, a tool length outside 0..1000 mm or a start time
+    without offset; the field is named ``form.<name>`` if the form carried it, else query."""
+    def at(name: str) -> str:
+        return f"{'form' if name in form_fields else 'query'}.{name}"
+
     errors = []
     if p.torque_unit not in TORQUE_UNITS:
-        errors.append(field_error("query.torque_unit", f"unknown torque unit {p.torque_unit!r}",
+        errors.append(field_error(at("torque_unit"), f"unknown torque unit {p.torque_unit!r}",
                                   "convert the torque to N*m at the motor and send "
                                   "torque_unit=N*m (load %, A and the like are not converted)"))
     if p.position_unit not in POSITION_UNITS:
-        errors.append(field_error("query.position_unit",
+        errors.append(field_error(at("position_unit"),
                                   f"unknown position unit {p.position_unit!r}",
                                   "convert positions to mm and send position_unit=mm"))
     if p.tool_length_mm is not None and not (math.isfinite(p.tool_length_mm)
                                              and 0.0 <= p.tool_length_mm <= 1000.0):
-        errors.append(field_error("query.tool_length_mm", "must be a number in 0..1000 mm",
+        errors.append(field_error(at("tool_length_mm"), "must be a number in 0..1000 mm",
                                   "give the tool gauge length in mm"))
     if p.start_time is not None and p.start_time.utcoffset() is None:
-        errors.append(field_error("query.start_time", "no UTC offset",
+        errors.append(field_error(at("start_time"), "no UTC offset",
                                   "give the offset (e.g. 2027-01-15T08:00:00Z or +01:00) or "
                                   "epoch seconds; a local time is not guessed"))
     if errors:
@@ -149,14 +221,29 @@ def params_digest(p: UploadParams, body_sha: str) -> str:
 
 async def upload(state: ServiceState, machine_id: int, body: AsyncIterator[bytes],
                  content_type: str | None, content_encoding: str | None,
-                 content_length: str | None, params: UploadParams,
+                 content_length: str | None, query: UploadMeta,
                  idempotency_key: str | None) -> tuple[UploadAccepted, bool]:
-    """Accept one trace upload; returns (answer, replayed)."""
+    """Accept one trace upload (raw body or multipart form); returns (answer, replayed)."""
     desc = await run_in_threadpool(_machine, state, machine_id)
-    fmt = media_format(content_type, content_encoding)
-    check_units(params)
+    form = is_multipart(content_type)
     limit = state.settings.max_upload_bytes
-    if content_length is not None and content_length.isdigit() and int(content_length) > limit:
+    params: UploadParams | None = None
+    if form:
+        enc = (content_encoding or "").strip().lower()
+        if enc not in ("", "identity"):
+            raise Problem(415, "unsupported-content-encoding", "Unsupported content encoding",
+                          f"Content-Encoding {enc!r} is not supported on a multipart body",
+                          [field_error("header.Content-Encoding", f"got {enc}",
+                                       "send the form unencoded (a gzip CSV file part is fine)")])
+        declared_max = limit + upload_form.FORM_SLACK_BYTES
+        fmt = ""
+    else:
+        fmt = media_format(content_type, content_encoding)
+        params = resolve(query)
+        check_units(params)
+        declared_max = limit
+    if content_length is not None and content_length.isdigit() and \
+            int(content_length) > declared_max:
         raise _too_large(limit)
     if idempotency_key is not None and not 1 <= len(idempotency_key) <= 200:
         raise Problem(422, "invalid-idempotency-key", "Invalid Idempotency-Key",
@@ -164,10 +251,18 @@ async def upload(state: ServiceState, machine_id: int, body: AsyncIterator[bytes
                       [field_error("header.Idempotency-Key", "bad length",
                                    "use a UUID per logical upload")])
     staging = state.blobs.staging_dir()
-    raw = staging / f"{uuid.uuid4().hex}{SUFFIX[fmt]}"
+    raw = staging / f"{uuid.uuid4().hex}{SUFFIX[fmt] if fmt else '.form'}"
     canon = staging / f"{uuid.uuid4().hex}.parquet"
     try:
-        sha, _size = await stream_to_file(body, raw, limit)
+        if form:
+            got = await upload_form.receive(body, content_type or "", raw, limit,
+                                            _too_large(limit))
+            fmt, sha = got.fmt or "", got.sha256
+            params = resolve(query, got.fields)
+            check_units(params, got.fields)
+        else:
+            sha, _size = await stream_to_file(body, raw, limit)
+        assert params is not None  # resolved on both paths above
         digest = params_digest(params, sha)
         if idempotency_key is not None:
             prior = await run_in_threadpool(_replay, state, machine_id, idempotency_key, digest)
