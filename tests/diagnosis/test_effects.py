@@ -133,15 +133,55 @@ def test_thermal_recovered(sweep_sig: AxisSignals, cfg: AxisConfig) -> None:
     assert p.drift_over_record_nm == pytest.approx(true.drift_over_record_nm, rel=0.05)
 
 
+def test_thermal_fit_is_blind_to_the_coulomb_level(sweep_sig: AxisSignals,
+                                                   cfg: AxisConfig) -> None:
+    """Backfitting hands the drift fit a target from which the friction module has already taken
+    a (biased) Coulomb/viscous level. The fit profiles those directions out, so its (A, B, T)
+    are the same whatever level was taken (invariant to 1e-9); the drift over the record within
+    3 % and T within 15 % (noise-free the fit gives T within 1.5 %, the refined grid's step; on
+    this 55 s sweep the 0.02 N*m noise spreads T over -2 ... +10 % for seeds 0-3): T = 0.3
+    record, a curved drift that a Coulomb offset cannot mimic. Before the profiling the second
+    fit locked onto a 2-3x longer T."""
+    t_end = float(sweep_sig.t[-1])
+    true = thermal.ThermalDriftParams(-0.08, 2e-4, 0.3 * t_end, 0.0, t_end, 1e-3)
+    y = _noisy(sweep_sig, true.predict(sweep_sig))
+    s = np.tanh(sweep_sig.v_act / 1e-3)
+    biased = y - (-0.05 * s + 3e-4 * sweep_sig.v_act)  # friction that absorbed part of the drift
+    p1 = thermal.fit_thermal_drift(sweep_sig, y, _fctx(sweep_sig, cfg)).params
+    p2 = thermal.fit_thermal_drift(sweep_sig, biased, _fctx(sweep_sig, cfg)).params
+    assert p2.time_constant_s == p1.time_constant_s
+    assert p2.coulomb_drift_nm == pytest.approx(p1.coulomb_drift_nm, rel=1e-9)
+    assert p1.time_constant_s == pytest.approx(true.time_constant_s, rel=0.15)
+    assert p1.drift_over_record_nm == pytest.approx(true.drift_over_record_nm, rel=0.03)
+
+
 def test_load_friction_recovered(sweep_sig: AxisSignals, cfg: AxisConfig) -> None:
-    """mu = 0.08 on a synthetic process torque (1 N*m bursts): within 3 %."""
-    tp = np.where((sweep_sig.t % 10.0) < 5.0, 1.0, 0.2) * (1 + 0.3 * np.sin(sweep_sig.t))
+    """mu = 0.08 on the force perpendicular to the axis (Fy bursts of 500 N, Fz 150 N): the
+    predicted torque is mu s(v) sqrt(L(Fy)^2 + L(Fz)^2) / k_F with L the PT1 written as its
+    impulse-response sum (1 - a) sum_k a^k F[n-k] (truncated at a^k < 1e-30), and the fit
+    recovers mu within 3 % (noise 0.02 N*m against an effect of ~0.05 N*m); without the other
+    axes' forces it predicts zero."""
+    t = sweep_sig.t
+    fy = np.where((t % 10.0) < 5.0, 500.0, 100.0) * (1 + 0.3 * np.sin(t))
+    fz = np.full(t.shape, -150.0)
     true = load_friction.LoadFrictionParams(0.08, 1e-3)
-    eff = true.predict(sweep_sig, ChainContext(tp))
+    eff = true.predict(sweep_sig, ChainContext(np.zeros(sweep_sig.n), {}, {"y": fy, "z": fz}))
+    s = np.tanh(sweep_sig.v_act / 1e-3)
+    a = math.exp(-1.0 / (sweep_sig.fs * load_friction.SMOOTHING_S))
+    kern = (1.0 - a) * a ** np.arange(int(30 * math.log(10) / -math.log(a)) + 1)
+
+    def pt1(f: np.ndarray) -> np.ndarray:
+        return np.convolve(f, kern)[: f.size]
+
+    np.testing.assert_allclose(eff, 0.08 * s * np.hypot(pt1(fy), pt1(fz)) / cfg.force_per_torque,
+                               rtol=1e-9, atol=1e-12)
+    assert not np.any(true.predict(sweep_sig, ChainContext(np.zeros(sweep_sig.n))))
     y = _noisy(sweep_sig, eff)
     p = load_friction.fit_load_dependent_friction(
-        sweep_sig, y, _fctx(sweep_sig, cfg, process_torque=tp)).params
+        sweep_sig, y, _fctx(sweep_sig, cfg, other_force_n={"y": fy, "z": fz})).params
     assert p.mu == pytest.approx(0.08, rel=0.03)
+    with pytest.raises(ValueError, match="other axes"):
+        load_friction.fit_load_dependent_friction(sweep_sig, y, _fctx(sweep_sig, cfg))
 
 
 def test_inertia_mismatch_recovered(cfg: AxisConfig) -> None:

@@ -7,9 +7,18 @@ Model (at the motor, t the trace time [s], t0 the start of the fitted record)::
 the Coulomb (A [N*m]) and viscous (B [N*m per mm/s]) friction drifting from their level at t0
 with time constant T [s] (first-order heating; seed 000 identifies friction once, so any warm-up
 after identification shows as this drift). A < 0: friction falls as the axis warms. Fit: linear in
-(A, B) for T on a log grid from 0.2 to 20 record lengths (shorter: a step, not a drift, and
-collinear with the Coulomb level); the reported drift over the record is
-``A phi(t_end)`` [N*m].
+(A, B) for T on a log grid from 0.1 to 20 record lengths (shorter: a step, not a drift, and
+collinear with the Coulomb level; 24 points, ratio 1.26) refined between the best point's
+neighbours; the reported drift over the record is ``A phi(t_end)`` [N*m].
+
+The drift columns are fitted JOINTLY with the friction's own linear directions (constant, s(v),
+v): when no ``nuisance`` is passed (the chain's re-identification by backfitting), those are
+profiled out inside the fit. Without that, backfitting alternates between a Coulomb level that
+has absorbed the mean of the drift and a drift fitted on what is left, and the discrete choice of
+T locks onto a too long time constant (a nearly linear phi needs no offset): on the benchmark's
+drifts of T = 20-120 s the refit reported T 2-3x too long and the drift over the record up to
+29 % too small, although the selection's fit (with the nuisance) had the right T. With the
+profiling each backfitting step returns the joint least-squares (A, B, T) given the other modules.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ from spindlewatch.diagnosis.effects._common import (
     moving_rows,
     need_rows,
     nuisance_from,
+    refine_log,
 )
 from spindlewatch.drive.effects.base import ChainContext, FitContext, Fitted, FloatArray, rms
 from spindlewatch.drive.effects.friction import sign_speed_from_noise
@@ -72,9 +82,13 @@ def fit_thermal_drift(sig: AxisSignals, target: FloatArray, fctx: FitContext) ->
     eps = sign_speed_from_noise(sig)
     t0, t1 = float(sig.t[0]), float(sig.t[-1])
     length = max(t1 - t0, 1.0 / sig.fs)
-    grid = [float(x) * length for x in np.geomspace(0.2, 20.0, 12)]
-    T, c, sse = grid_lstsq(grid, lambda g: design(sig, g, t0, eps), target, rows,
-                           nuisance_from(fctx))
+    grid = [float(x) * length for x in np.geomspace(0.1, 20.0, 24)]
+    N = nuisance_from(fctx)
+    if N is None:  # profile out the friction's linear directions (module doc)
+        N = np.column_stack([np.ones(sig.n), direction_sign(sig.v_act, eps), sig.v_act])
+    T, c, sse = grid_lstsq(grid, lambda g: design(sig, g, t0, eps), target, rows, N)
+    T, c, sse = grid_lstsq(refine_log(grid, T, 13), lambda g: design(sig, g, t0, eps), target,
+                           rows, N)
     p = ThermalDriftParams(float(c[0]), float(c[1]), float(T), t0, t1, eps)
     notes = []
     if 2.0 * length < T:
