@@ -21,7 +21,7 @@ from spindlewatch.drive.effects.base import ChainContext
 from spindlewatch.drive.effects.friction import FrictionParams
 from spindlewatch.drive.effects.ripple import TABLE_N, RippleParams, _table
 from spindlewatch.drive.effects.standstill import StandstillParams, pt1
-from spindlewatch.drive.signals import AxisSignals, backward_diff2
+from spindlewatch.drive.signals import AxisSignals, backward_diff, backward_diff2, speed_accel
 from spindlewatch.drive.stalled import StalledAxisOptions, feed_frame_means, reconstruct
 from spindlewatch.machine import AxisConfig
 
@@ -132,6 +132,10 @@ def test_second_difference_bit_for_bit(seed: int, n: int) -> None:
     d = backward_diff2(x, FS)
     assert np.array_equal(d[2:], ref)
     assert d[0] == d[1] == ref[0]
+    v, a = speed_accel(x, FS)
+    assert np.array_equal(a, d)
+    assert np.array_equal(v, backward_diff(x, FS))
+    assert np.array_equal(v[1:], (x[1:] - x[:-1]) * FS)
 
 
 @settings(max_examples=25, deadline=None)

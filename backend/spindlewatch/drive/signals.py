@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -57,6 +58,32 @@ def backward_diff2(x: FloatArray, fs: float) -> FloatArray:
     d[2:] *= fs * fs
     d[:2] = d[2]
     return d
+
+
+@numba.njit(cache=True, nogil=True)
+def _diffs(x: FloatArray, fs: float) -> tuple[FloatArray, FloatArray]:
+    """(backward_diff(x, fs), backward_diff2(x, fs)) in one pass, the same operations in the
+    same order (bit for bit); x has at least 3 samples."""
+    n = x.shape[0]
+    d1 = np.empty(n)
+    d2 = np.empty(n)
+    fs2 = fs * fs
+    for i in range(1, n):
+        d1[i] = (x[i] - x[i - 1]) * fs
+        if i >= 2:
+            d2[i] = ((x[i] - 2.0 * x[i - 1]) + x[i - 2]) * fs2
+    d1[0] = d1[1]
+    d2[0] = d2[2]
+    d2[1] = d2[2]
+    return d1, d2
+
+
+def speed_accel(x: FloatArray, fs: float) -> tuple[FloatArray, FloatArray]:
+    """(v, a): :func:`backward_diff` and :func:`backward_diff2` of ``x`` [unit/s, unit/s^2]."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape[0] < 3:
+        return backward_diff(x, fs), backward_diff2(x, fs)
+    return _diffs(x, float(fs))
 
 
 @dataclass(frozen=True)
@@ -104,11 +131,12 @@ class AxisSignals:
             fs = float(1.0 / np.median(np.diff(t)))
         pos = np.asarray(pos_mm, dtype=np.float64)
         pos_set = np.asarray(pos_set_mm, dtype=np.float64)
+        v_set, a_set = speed_accel(pos_set, fs)
+        v_act, a_act = speed_accel(pos, fs)
         return cls(
             t=t, fs=float(fs), pos_mm=pos, pos_set_mm=pos_set,
             torque_nm=np.asarray(torque_nm, dtype=np.float64),
-            v_set=backward_diff(pos_set, fs), a_set=backward_diff2(pos_set, fs),
-            v_act=backward_diff(pos, fs), a_act=backward_diff2(pos, fs),
+            v_set=v_set, a_set=a_set, v_act=v_act, a_act=a_act,
             motor_angle_rad=pos * config.motor_rad_per_mm,
             screw_angle_rad=pos * (2.0 * math.pi / config.screw_lead_mm),
             config=config, axis=axis,
