@@ -4,7 +4,9 @@ For every catalogue effect: simulated X traces of an otherwise basic plant with 
 hidden at random amplitude/period/position (benchmarks/diagnosis_cases.py; seeds from 1000 on,
 never used while developing, which used seeds 11-13), diagnosed with ``--base basic`` (air-cut
 effects), against a model identified on the clean plant (``inertia_mismatch``: mass added since)
-or on a milling trace with reference force against an air-cut model (``load_dependent_friction``).
+or on a milling trace with reference force against an air-cut model (``load_dependent_friction``:
+the 3-axis identification air cut and ``load_process_trace``, milling passes in which every axis
+moves while it cuts, since the friction grows with the OTHER axes' force).
 
 Printed per effect: named first [%], period error (ripple), amplitude error, held-out gap
 reduction on a fresh trace of the same plant (other noise seed) on the effect's rows, the same
@@ -15,7 +17,9 @@ RMS of each effect's own torque, from noise-identical simulations), and the wall
 3-axis identification trace.
 
 Run: ``python -m benchmarks diagnosis`` (env ``DIAG_N`` cases per effect, default 20;
-``DIAG_EFFECTS=a,b`` only those effects' sections).
+``DIAG_EFFECTS=a,b`` only those effects' sections; the names ``clean`` (air cuts) and
+``clean_process`` (milling traces with reference force, load-friction workflow) select the
+clean-trace sections).
 """
 
 from __future__ import annotations
@@ -34,14 +38,16 @@ from benchmarks.diagnosis_cases import (
     EFFECT_NAMES,
     air_trace,
     basic_plant,
+    load_process_trace,
     machines,
     make_case,
     process_trace,
     x_only,
 )
+from spindlewatch.diagnosis.compare import other_forces
 from spindlewatch.diagnosis.effects._common import constant_speed_rows
 from spindlewatch.diagnosis.workflow import diagnose, fit_basic
-from spindlewatch.drive.estimate import estimate, run_chain, trace_fs
+from spindlewatch.drive.estimate import estimate, is_cross_axis, run_chain, trace_fs
 from spindlewatch.drive.metrics import active_mask, lowpass_zero_phase
 from spindlewatch.drive.model import DriveModel
 from spindlewatch.drive.signals import AxisSignals
@@ -56,7 +62,9 @@ SEED0 = 1000
 
 def _gap(trace: Trace, machine: MachineDescription, model: DriveModel, rows_kind: str) -> float:
     sig = AxisSignals.from_trace(trace, "x", machine.axes["x"], fs=trace_fs(trace))
-    r, _ = run_chain(sig, model.axes["x"].effects)
+    others = (other_forces(trace, machine, {b: am.effects for b, am in model.axes.items()}, "x")
+              if is_cross_axis(model.axes["x"].effects) else None)  # as drive.estimate
+    r, _ = run_chain(sig, model.axes["x"].effects, others)
     if trace.ref_force_n is not None and np.any(trace.ref_force_n["x"] != 0):
         cfg = machine.axes["x"]  # as diagnosis.compare: the force error at 1 Hz, torque units
         r = lowpass_zero_phase(r - trace.ref_force_n["x"] * cfg.tool_force_sign
@@ -114,12 +122,16 @@ def bench_single(effect: str, n: int, m: MachineDescription, m1: MachineDescript
         case = make_case((effect,), seed, m1)
         rows_kind = "moving" if effect in ("inertia_mismatch", "load_dependent_friction") \
             else "const"
+        mg = m1
         if effect == "load_dependent_friction":
-            base = fit_basic(air_trace(m1, case.plant, seed), m1)
-            tr = x_only(process_trace(m, case.plant, seed))
-            fresh = x_only(process_trace(m, case.plant, seed + 1))
+            # the normal force comes from the OTHER axes: 3-axis model from the identification
+            # air cut, diagnosed on milling passes in which every axis moves while cutting
+            mg = m
+            base = fit_basic(run_scenario("identification", m, case.plant, seed=seed), m)
+            tr = load_process_trace(m, case.plant, seed)
+            fresh = load_process_trace(m, case.plant, seed + 1)
             t0 = time.perf_counter()
-            rep = diagnose(tr, m1, base)
+            rep = diagnose(tr, m, base, axes=["x"])
         elif effect == "inertia_mismatch":
             assert case.base_plant is not None
             base = fit_basic(air_trace(m1, case.base_plant, seed + 2), m1)
@@ -145,12 +157,12 @@ def bench_single(effect: str, n: int, m: MachineDescription, m1: MachineDescript
             if effect == "inertia_mismatch":
                 amp_err.append(summ["added_mass_kg"] / truth["added_mass_kg"] - 1.0)
             elif effect == "load_dependent_friction":
-                amp_err.append(math.nan)
+                amp_err.append(summ["mu"] / truth["mu_n"] - 1.0)
             else:
                 amp_err.append(summ["amplitude_nm"]
                                / _truth_amp(effect, truth, float(tr.time_s[-1])) - 1.0)
-        g0 = _gap(fresh, m1, base, rows_kind)
-        g1 = _gap(fresh, m1, rep.model, rows_kind)
+        g0 = _gap(fresh, mg, base, rows_kind)
+        g1 = _gap(fresh, mg, rep.model, rows_kind)
         red.append(1.0 - g1 / g0)
         gc = g_clean if rows_kind == "const" else 0.0
         e0 = math.sqrt(max(g0 * g0 - gc * gc, 0.0))
@@ -159,7 +171,7 @@ def bench_single(effect: str, n: int, m: MachineDescription, m1: MachineDescript
         if k < max(3, n // 3):
             proc = fresh if effect == "load_dependent_friction" else \
                 x_only(process_trace(m1, case.plant, seed + 3))
-            f0, f1 = _force_err(proc, m1, base), _force_err(proc, m1, rep.model)
+            f0, f1 = _force_err(proc, mg, base), _force_err(proc, mg, rep.model)
             f_red.append(1.0 - f1 / f0)
     return {"first": first, "period": per_ok, "amp": amp_err, "red": red, "red_x": red_x,
             "force": f_red, "time": times, "names": names}
@@ -171,6 +183,19 @@ def bench_clean(n: int, m1: MachineDescription) -> tuple[list[bool], list[str]]:
     for k in range(n):
         tr = air_trace(m1, basic_plant(), SEED0 + 500 + k)
         rep = diagnose(tr, m1)
+        ok.append(not rep.findings)
+        names.append(",".join(rep.named) or "-")
+    return ok, names
+
+
+def bench_clean_process(n: int, m: MachineDescription) -> tuple[list[bool], list[str]]:
+    """Nothing named on clean milling traces with reference force (the load-friction workflow:
+    3-axis identification model, load_process_trace, X diagnosed)."""
+    ok, names = [], []
+    for k in range(n):
+        pl = basic_plant()
+        base = fit_basic(run_scenario("identification", m, pl, seed=SEED0 + 600 + k), m)
+        rep = diagnose(load_process_trace(m, pl, SEED0 + 600 + k), m, base, axes=["x"])
         ok.append(not rep.findings)
         names.append(",".join(rep.named) or "-")
     return ok, names
@@ -280,8 +305,8 @@ def main() -> None:
     print(f"clean plant held-out gap (basic model, constant-speed rows): {g_clean:.4f} N*m")
     print(f"{n} random cases per effect, seeds >= {SEED0} (development used 11-13)")
     rows = []
-    for eff in (only.split(",") if only else (*AIR, "inertia_mismatch",
-                                               "load_dependent_friction")):
+    sel = only.split(",") if only else [*AIR, "inertia_mismatch", "load_dependent_friction"]
+    for eff in [e for e in sel if e not in ("clean", "clean_process")]:
         t0 = time.perf_counter()
         r = bench_single(eff, n, m, m1, g_clean)
         rows.append((eff, r))
@@ -297,6 +322,13 @@ def main() -> None:
               f"{_stats('', r['red_x'])}; >= 50 %: {_pct([x >= 0.5 for x in r['red_x']])}")
         print(f"  1 Hz process-force RMS error reduction (milling): {_stats('', r['force'])}")
         print(f"  diagnose time per {n} traces: {_stats('s', r['time'])}")
+    if not only or "clean_process" in sel:
+        ok, names = bench_clean_process(n, m)
+        print(f"\nclean milling traces with reference force (load-friction workflow), nothing "
+              f"named: {_pct(ok)}   named: {' '.join(names)}")
+    if only and "clean" in sel:
+        ok, names = bench_clean(n, m1)
+        print(f"\nclean traces, nothing named: {_pct(ok)}   named: {' '.join(names)}")
     if only:
         return
     ok, names = bench_clean(n, m1)

@@ -186,6 +186,77 @@ def process_trace(machine: MachineDescription, plant: PlantParams, seed: int) ->
     return run_scenario("stalled-axis", machine, plant, seed=seed)
 
 
+LOAD_FEEDS_MM_MIN = (300.0, 450.0, 600.0)
+LOAD_CUT_S = 20.0
+LOAD_PASSES: tuple[tuple[str, float, float], ...] = (
+    # (engagement, ae_mm, ap_mm)
+    ("slot", 16.0, 3.0), ("down", 8.0, 6.0), ("up", 6.0, 8.0), ("slot", 16.0, 5.0),
+    ("down", 4.0, 10.0), ("up", 10.0, 4.0))
+
+
+def load_process_trace(machine: MachineDescription, plant: PlantParams, seed: int,
+                       passes: int = 5) -> Trace:
+    """Milling passes in which every axis moves while it cuts (for ``load_dependent_friction``).
+
+    ``passes`` straight passes (end mill D16, 4 teeth, 30 deg helix, 2387 1/min, structural
+    steel; engagements drawn from :data:`LOAD_PASSES` without repetition), each at a random
+    feed of :data:`LOAD_FEEDS_MM_MIN` and in a random XY direction 15-60 deg off the X axis
+    (alternately +X and -X, random +-Y) while Z ramps 4-8 deg; each cut lasts ``LOAD_CUT_S``
+    (its length is feed x 20 s: 100-200 mm), so it spans five 4 s blocks and every fold of the
+    diagnosis' cross-validation holds cutting. Before each cut the same XY path is run 5 mm
+    higher in air at the same feed in the opposite direction. So X, Y and Z all move at
+    constant feed while the process force acts (no axis stalled: the drive sees each
+    component), the same speeds occur with and without load (a friction level that grows with
+    the load is not a speed effect), and the force perpendicular to X varies at constant X
+    speed. Reference force = the true process force. Random by ``seed`` (directions, feeds,
+    engagements, tool phase); about 45 s per pass."""
+    from spindlewatch.simulate.cutting import STRUCTURAL_STEEL, Engagement, MillingCut
+    from spindlewatch.simulate.milling_setup import MillingTool, ToolCondition
+    from spindlewatch.simulate.program import ProgramBuilder
+    from spindlewatch.simulate.scenarios import run_blocks
+
+    rng = np.random.default_rng([seed, 8008])
+    tool = MillingTool(16.0, 4, 30.0, 95.0)
+    cond = ToolCondition.new(4, 0.005, float(rng.uniform(0, 2 * math.pi)))
+    r = tool.diameter_mm / 2.0
+    b = ProgramBuilder((0.0, 0.0, 50.0))
+    b.tool_change(2387.0, tool.length_mm, 3.0)
+    z = 0.0
+    names = {}
+    order = rng.permutation(len(LOAD_PASSES))[:passes]
+    for k, j in enumerate(order, start=1):
+        kind, ae, ap = LOAD_PASSES[int(j)]
+        feed = float(rng.choice(LOAD_FEEDS_MM_MIN))
+        length = feed / 60.0 * LOAD_CUT_S
+        sx = 1.0 if k % 2 else -1.0
+        ang = math.radians(float(rng.uniform(15.0, 60.0)))
+        sy = float(rng.choice([-1.0, 1.0]))
+        dx, dy = sx * length * math.cos(ang), sy * length * math.sin(ang)
+        dz = length * math.tan(math.radians(float(rng.uniform(4.0, 8.0))))
+        xa, ya = -dx / 2.0, -dy / 2.0  # the cut runs from A to B, the air pass from B to A
+        xb, yb = dx / 2.0, dy / 2.0
+        z -= 1.0
+        b.step = 0
+        b.rapid(z=z + dz + 10.0)
+        b.rapid(x=xb, y=yb)
+        b.rapid(z=z + 5.0)
+        b.line(x=xa, y=ya, z=z + 5.0 + dz, feed=feed)
+        b.dwell(0.3)
+        b.line(z=z + dz, feed=feed)
+        b.step = k
+        eng = (Engagement.slot() if kind == "slot" else Engagement.down(ae, tool.diameter_mm)
+               if kind == "down" else Engagement.up(ae, tool.diameter_mm))
+        cut = MillingCut(tool, eng, ap, STRUCTURAL_STEEL, cond, ramp_in_mm=r, ramp_out_mm=r)
+        b.line(x=xb, y=yb, z=z, feed=feed, cut=cut)
+        names[k] = f"{kind} ae {ae:g} ap {ap:g} at {feed:g} mm/min"
+        b.step = 0
+        b.dwell(0.3)
+    b.rapid(z=50.0)
+    b.dwell(0.5)
+    return run_blocks(b, machine, plant, seed, step_names=names,
+                      theta0_rad=float(rng.uniform(0, 2 * math.pi)))
+
+
 def x_only(trace: Trace) -> Trace:
     """The trace's X axis alone (with its reference force)."""
     return Trace(time_s=trace.time_s, axes={"x": trace.axes["x"]}, spindle_rpm=trace.spindle_rpm,

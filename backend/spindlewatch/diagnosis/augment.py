@@ -18,7 +18,7 @@ from typing import Any
 
 from spindlewatch.diagnosis.catalogue import CANDIDATES
 from spindlewatch.diagnosis.compare import AxisResidual, axis_residual
-from spindlewatch.drive.effects.base import FitContext
+from spindlewatch.drive.effects.base import FitContext, FloatArray
 from spindlewatch.drive.identify import identify
 from spindlewatch.drive.registry import chain_order
 from spindlewatch.machine import MachineDescription
@@ -61,24 +61,26 @@ def refit_axis(trace: Trace, machine: MachineDescription, axis: str,
 
 def fit_options(res: AxisResidual, base: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     """Per-candidate fit options derived from the gap and the base chain."""
-    opts: dict[str, dict[str, Any]] = {"load_dependent_friction":
-                                       {"process_torque": res.process_torque}}
+    opts: dict[str, dict[str, Any]] = {"load_dependent_friction": {
+        "other_force_n": res.other_force_n, "gap_lowpass": res.reference_torque is not None}}
     if "inertia" in base:
         opts["inertia_mismatch"] = {"base_inertia": base["inertia"]}
     return opts
 
 
 def fit_added(trace: Trace, machine: MachineDescription, axis: str, fixed: Mapping[str, Any],
-              added: Mapping[str, Any], sweeps: int = 2) -> dict[str, Any]:
+              added: Mapping[str, Any], sweeps: int = 2,
+              other_force_n: Mapping[str, FloatArray] | None = None) -> dict[str, Any]:
     """Mode ``fixed``: refit the ``added`` modules (name -> params or None) on the gap the fixed
-    chain leaves, by backfitting; returns the whole chain name -> params in chain order."""
+    chain leaves, by backfitting; returns the whole chain name -> params in chain order.
+    ``other_force_n``: the other axes' forces on the tool [N] (cross-axis effects)."""
     cur = {k: v for k, v in added.items() if v is not None}
     todo = list(added)
     for _ in range(max(sweeps, 1)):
         for name in todo:
             chain = {**fixed, **{k: v for k, v in cur.items() if k != name}}
             chain = {k: chain[k] for k in chain_order(list(chain))}
-            res = axis_residual(trace, machine, chain, axis)
+            res = axis_residual(trace, machine, chain, axis, other_force_n=other_force_n)
             cand = CANDIDATES[name]
             fctx = FitContext(res.sig.config, axis, res.sig.fs, res.components, res.rows,
                               fit_options(res, fixed).get(name, {}))

@@ -8,7 +8,7 @@ registered in the drive registry (``default=False``: ``identify`` fits them only
 | position_periodic_ripple | w(abs(v)/lambda) A cos(2 pi x/lambda + phi) | position modulo lambda |
 | reversal_hysteresis | A s_dir exp(-(d/d0)^q), d travel since reversal | distance since reversal |
 | thermal_drift | (A s(v) + B v)(1 - exp(-(t - t0)/T)) | elapsed time |
-| load_dependent_friction | mu s(v) abs(tau_p) | process torque |
+| load_dependent_friction | mu s(v) F_perp / k_F (F_perp: other axes' force) | F_perp |
 | inertia_mismatch | dJ r a_model (base model's G) | setpoint acceleration |
 
 Chain positions (registry ``order``): after friction (20) for the friction-like ones, after inertia
@@ -117,7 +117,7 @@ def _sum_thermal(p: Any, cfg: AxisConfig, base: Mapping[str, Any]) -> dict[str, 
 
 
 def _sum_load(p: Any, cfg: AxisConfig, base: Mapping[str, Any]) -> dict[str, float]:
-    return {"amplitude_nm": float("nan"), "mu": p.mu}
+    return {"amplitude_nm": float("nan"), "mu": p.mu, "mu_n": p.mu}
 
 
 def _sum_inertia(p: Any, cfg: AxisConfig, base: Mapping[str, Any]) -> dict[str, float]:
@@ -152,8 +152,8 @@ def _c_time(sig: AxisSignals, p: Any, extra: Mapping[str, Any]) -> tuple[str, Fl
 
 
 def _c_load(sig: AxisSignals, p: Any, extra: Mapping[str, Any]) -> tuple[str, FloatArray, bool]:
-    tp = np.asarray(extra.get("process_torque", np.zeros(sig.n)), dtype=np.float64)
-    return "process torque |tau_p| [N*m]", np.abs(tp), True
+    fp = np.asarray(extra.get("perp_force_n", np.zeros(sig.n)), dtype=np.float64)
+    return "process force perpendicular to the axis |F_perp| [N]", fp, True
 
 
 def _c_acc(sig: AxisSignals, p: Any, extra: Mapping[str, Any]) -> tuple[str, FloatArray, bool]:
@@ -180,7 +180,8 @@ CANDIDATES: dict[str, Candidate] = {c.name: c for c in (
               _c_phase),
     Candidate("load_dependent_friction", load_friction.LoadFrictionParams,
               load_friction.fit_load_dependent_friction, 95.0, True, "load", 1,
-              "mu s(v) |tau_p|", _sum_load, _c_load, "moving"),
+              "mu s(v) F_perp / k_F (F_perp: the other axes' process force)", _sum_load,
+              _c_load, "moving"),
 )}
 
 

@@ -12,6 +12,12 @@ missing effects of the catalogue are quasi-static, while the unfiltered error of
 is dominated by tooth-passing content the transfer module (not the catalogue) owns.
 The gap is measured on the MOVING samples (setpoint speed non-zero): standstill torque is the
 standstill module's business (seed 000 §2.1), not a missing effect of the motion model.
+A candidate's torque tau_c changes the gap by ``-gap_change(tau_c)``: tau_c itself on an air cut,
+LP1Hz(tau_c) with a reference force (the gap is the low-passed force error).
+
+Cross-axis effects (load-dependent friction) read the other axes' process forces: the caller
+passes them (``other_force_n``, the base model's estimates of the other axes) and they are kept
+with the gap for the candidates' fits and predictions.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ class AxisResidual:
     sig : the axis signals; residual : e [N*m] (module doc); process_torque : the chain's
     process torque tau_p,chain [N*m]; reference_torque : s F_ref / k_F [N*m] or None;
     components : the chain's effect torques [N*m]; rows : moving samples
+    other_force_n : the other axes' process forces on the tool [N] (cross-axis effects)
     """
 
     axis: str
@@ -49,11 +56,19 @@ class AxisResidual:
     reference_torque: FloatArray | None
     components: dict[str, FloatArray] = field(default_factory=dict)
     rows: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=np.bool_))
+    other_force_n: Mapping[str, FloatArray] = field(default_factory=dict)
 
     @property
     def mode(self) -> str:
         """"torque" (air cut) or "reference_force"."""
         return "torque" if self.reference_torque is None else "reference_force"
+
+    def gap_change(self, tau: FloatArray) -> FloatArray:
+        """What a torque ``tau`` [N*m] taken into the chain removes from the gap: tau itself on
+        an air cut, LP1Hz(tau) in mode reference_force (module doc) [N*m]."""
+        if self.reference_torque is None:
+            return tau
+        return lowpass_zero_phase(np.asarray(tau, dtype=np.float64), self.sig.fs)
 
     @property
     def gap_nm(self) -> float:
@@ -69,12 +84,15 @@ def has_reference(trace: Trace, axis: str) -> bool:
 
 
 def axis_residual(trace: Trace, machine: MachineDescription, effects: Mapping[str, Any],
-                  axis: str, sig: AxisSignals | None = None) -> AxisResidual:
-    """The gap of ``axis`` for the chain ``effects`` (name -> params, chain order)."""
+                  axis: str, sig: AxisSignals | None = None,
+                  other_force_n: Mapping[str, FloatArray] | None = None) -> AxisResidual:
+    """The gap of ``axis`` for the chain ``effects`` (name -> params, chain order);
+    ``other_force_n``: the other axes' forces on the tool [N] for cross-axis effects."""
     cfg = machine.axes[axis]
     if sig is None:
         sig = AxisSignals.from_trace(trace, axis, cfg, fs=trace_fs(trace))
-    tau_p, comps = run_chain(sig, effects)
+    others = dict(other_force_n or {})
+    tau_p, comps = run_chain(sig, effects, others)
     ref = None
     e = tau_p.copy()
     if has_reference(trace, axis) and trace.ref_force_n is not None:
@@ -82,4 +100,20 @@ def axis_residual(trace: Trace, machine: MachineDescription, effects: Mapping[st
             cfg.tool_force_sign / cfg.force_per_torque)
         e = lowpass_zero_phase(tau_p - ref, sig.fs)
     rows = np.asarray(np.abs(sig.v_set) > 1e-9, dtype=np.bool_)
-    return AxisResidual(axis, sig, e, tau_p, ref, comps, rows)
+    return AxisResidual(axis, sig, e, tau_p, ref, comps, rows, others)
+
+
+def other_forces(trace: Trace, machine: MachineDescription,
+                 effects: Mapping[str, Mapping[str, Any]], axis: str) -> dict[str, FloatArray]:
+    """The process forces on the tool [N] of every trace axis but ``axis`` that ``effects``
+    (axis -> chain) has a chain for: one pass of each chain (no cross-axis input; the first
+    pass of drive.estimate's recurrent decoupling)."""
+    out: dict[str, FloatArray] = {}
+    fs = trace_fs(trace)
+    for b in trace.axis_names:
+        if b == axis or b not in effects or b not in machine.axes:
+            continue
+        cfg = machine.axes[b]
+        tau, _ = run_chain(AxisSignals.from_trace(trace, b, cfg, fs=fs), effects[b])
+        out[b] = tau * (cfg.force_per_torque * cfg.tool_force_sign)
+    return out

@@ -34,6 +34,7 @@ import numpy as np
 from spindlewatch.diagnosis.catalogue import Candidate
 from spindlewatch.diagnosis.compare import AxisResidual
 from spindlewatch.diagnosis.effects._common import direction_sign
+from spindlewatch.diagnosis.effects.load_friction import perpendicular_force
 from spindlewatch.drive.effects.base import ChainContext, params_to_dict
 from spindlewatch.drive.effects.friction import sign_speed_from_noise
 from spindlewatch.drive.model import DriveModel
@@ -128,10 +129,12 @@ def _clean(x: Any) -> Any:
 def reveal_plot(cand: Candidate, params: Any, res: AxisResidual) -> dict[str, Any]:
     """Binned gap and fitted effect against the candidate's revealing coordinate (moving rows)."""
     sig = res.sig
-    extra = {"process_torque": res.process_torque}
+    extra = {"process_torque": res.process_torque,
+             "perp_force_n": perpendicular_force(res.other_force_n, sig.n, sig.fs)}
     label, x, signed = cand.coordinate(sig, params, extra)
-    pred = np.asarray(params.predict(sig, ChainContext(res.process_torque, res.components)),
-                      dtype=np.float64)
+    pred = res.gap_change(np.asarray(params.predict(
+        sig, ChainContext(res.process_torque, res.components, res.other_force_n)),
+        dtype=np.float64))
     y = res.residual.copy()
     if signed:
         s = direction_sign(sig.v_act, sign_speed_from_noise(sig))

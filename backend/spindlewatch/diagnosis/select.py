@@ -115,8 +115,9 @@ def nuisance_design(res: AxisResidual, base: Mapping[str, Any]) -> FloatArray:
 
 
 def _predict(cand: Candidate, params: Any, res: AxisResidual) -> FloatArray:
-    ctx = ChainContext(res.process_torque, res.components)
-    return np.asarray(params.predict(res.sig, ctx), dtype=np.float64)
+    """The candidate's change of the gap (its torque, low-passed in mode reference_force)."""
+    ctx = ChainContext(res.process_torque, res.components, res.other_force_n)
+    return res.gap_change(np.asarray(params.predict(res.sig, ctx), dtype=np.float64))
 
 
 def _fit(cand: Candidate, res: AxisResidual, usable: BoolArray, nuis: FloatArray | None,

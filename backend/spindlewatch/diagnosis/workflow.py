@@ -11,15 +11,17 @@ improves the held-out error significantly.
 3. the final model (a new model: base + added modules, with the diagnosis in its notes and
    metrics), the force figures before/after when the trace has a reference force.
 
-Applicable candidates: ``load_dependent_friction`` only with a reference force on the axis (no
-process load, no information); ``inertia_mismatch`` only in mode ``fixed`` (a model fitted to the
-same trace has no mismatch); effects already in the chain are not offered again.
+Applicable candidates: ``load_dependent_friction`` only with a reference force on the axis and
+the other axes in the trace (no process load, no information; its normal force is the other axes'
+process force, taken from the base model's chains: diagnosis.compare.other_forces);
+``inertia_mismatch`` only in mode ``fixed`` (a model fitted to the same trace has no mismatch);
+effects already in the chain are not offered again.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -33,7 +35,12 @@ from spindlewatch.diagnosis.augment import (
     refit_axis,
 )
 from spindlewatch.diagnosis.catalogue import CANDIDATES
-from spindlewatch.diagnosis.compare import AxisResidual, axis_residual, has_reference
+from spindlewatch.diagnosis.compare import (
+    AxisResidual,
+    axis_residual,
+    has_reference,
+    other_forces,
+)
 from spindlewatch.diagnosis.effects._common import constant_speed_rows
 from spindlewatch.diagnosis.locate import locate
 from spindlewatch.diagnosis.report import DiagnosisReport, Finding, reveal_plot
@@ -59,12 +66,13 @@ def fit_basic(trace: Trace, machine: MachineDescription) -> DriveModel:
     return identify(trace, machine, effects=effects, options=BASIC_OPTIONS).model
 
 
-def _applicable(name: str, mode: str, has_ref: bool, present: Sequence[str]) -> bool:
+def _applicable(name: str, mode: str, has_ref: bool, present: Sequence[str],
+                has_others: bool = False) -> bool:
     need = CANDIDATES[name].needs
     if name in present:
         return False
     if need == "load":
-        return has_ref
+        return has_ref and has_others
     if need == "base_model":
         return mode == "fixed"
     return True
@@ -132,13 +140,16 @@ def _diagnose(trace: Trace, machine: MachineDescription, base_model: DriveModel 
         chain = dict(fixed)
         added: dict[str, Any] = {}
         has_ref = has_reference(trace, a)
-        res = axis_residual(trace, machine, chain, a)
+        others = other_forces(trace, machine, {b: base_model.axes[b].effects
+                                               for b in base_model.axes}, a)
+        res = axis_residual(trace, machine, chain, a, other_force_n=others)
         compare[a] = res.mode
         located[a] = locate(res)
         gap_history[a] = [res.gap_nm]
         for k in range(1, max_effects + 1):
             tick(f"axis {a.upper()}: testing candidates (step {k})")
-            offer = [n for n in names_all if _applicable(n, mode, has_ref, list(chain))]
+            offer = [n for n in names_all
+                     if _applicable(n, mode, has_ref, list(chain), bool(others))]
             if not offer:
                 break
             nuis = nuisance_design(res, fixed) if mode == "refit" else None
@@ -155,6 +166,7 @@ def _diagnose(trace: Trace, machine: MachineDescription, base_model: DriveModel 
             cand = CANDIDATES[best.name]
             plot = reveal_plot(cand, best.params, res)
             before_record = res.gap_nm
+            before_res = res
             if mode == "refit":
                 names = [n for n in chain if n in fixed] + [*added, best.name]
                 chain = refit_axis(trace, machine, a, names)
@@ -162,14 +174,16 @@ def _diagnose(trace: Trace, machine: MachineDescription, base_model: DriveModel 
                 fixed = {n: chain[n] for n in chain if n not in added}
             else:
                 added[best.name] = best.params
-                chain = fit_added(trace, machine, a, fixed, added)
+                chain = fit_added(trace, machine, a, fixed, added, other_force_n=others)
                 added = {n: chain[n] for n in added}
-            res = axis_residual(trace, machine, chain, a)
+            res = axis_residual(trace, machine, chain, a, other_force_n=others)
             gap_history[a].append(res.gap_nm)
             summary = cand.summary(chain[best.name], res.sig.config, chain)
             summary["rms_torque_nm"] = _effect_rms(cand.rows, chain[best.name], res)
             evidence = {**best.to_dict(), "coordinate": plot.get("label"),
                         "location": _evidence_location(best.name, located[a])}
+            if cand.needs == "load":
+                evidence["correlation_gap_perp_force"] = _perp_correlation(before_res, others)
             findings.append(Finding(a, best.name, len(findings) + 1, chain[best.name], summary,
                                     evidence, best.rms_before_nm, best.rms_after_nm,
                                     before_record, res.gap_nm, plot))
@@ -211,8 +225,23 @@ def _effect_rms(rows_kind: str, params: Any, res: AxisResidual) -> float:
     from spindlewatch.drive.effects.base import ChainContext, rms
 
     rows = constant_speed_rows(res.sig) if rows_kind == "const" else res.rows
-    tau = params.predict(res.sig, ChainContext(res.process_torque, res.components))
+    tau = params.predict(res.sig, ChainContext(res.process_torque, res.components,
+                                               res.other_force_n))
     return rms(np.asarray(tau)[rows])
+
+
+def _perp_correlation(res: AxisResidual, others: Mapping[str, Any]) -> float:
+    """Pearson correlation of the gap with s(v) F_perp / k_F (low-passed like the gap) on the
+    moving samples: the evidence of load-dependent friction."""
+    from spindlewatch.diagnosis.effects.load_friction import regressor
+    from spindlewatch.drive.effects.friction import sign_speed_from_noise
+
+    col = regressor(res.sig, others, sign_speed_from_noise(res.sig),
+                    res.reference_torque is not None)[res.rows]
+    e = res.residual[res.rows]
+    a, b = col - col.mean(), e - e.mean()
+    den = float(np.sqrt((a @ a) * (b @ b)))
+    return float(a @ b) / den if den > 0 else 0.0
 
 
 def _evidence_location(name: str, loc: dict[str, Any]) -> dict[str, Any]:

@@ -7,6 +7,15 @@ Chain (per axis, effects in registry order; seed 000 Figure 1)::
     F_drive = k_F tau_p,  k_F = 2 pi eta i / p         axial force on the axis [N]
     F_tool = s F_drive,   s = +1 (axis moves the workpiece) / -1 (moves the tool)     [N]
 
+Cross-axis effects (``cross_axis = True``, e.g. friction growing with the normal force the OTHER
+axes' process force puts on the guideways) read the other axes' force estimates
+(``ChainContext.other_force_n``). Recurrent decoupling (Dolen, seed 001 Fig. 2): a first pass runs
+every chain with no cross-axis input; then only the chains of axes with a cross-axis effect are
+re-run with the other axes' forces of the previous pass, once when one axis has such effects (the
+others do not depend on it: exact), ``CROSS_AXIS_ITERATIONS`` times (Jacobi) when several have
+(the error contracts by the friction coefficient mu per iteration: ~mu^3 after two). Models
+without such effects run one pass, unchanged.
+
 Chunkable: every effect is causal with bounded memory (<= WARMUP_S seconds), so
 ``estimate(trace.slice(a - w, b))`` with the first ``w >= WARMUP_SAMPLES(fs)`` samples dropped
 equals the whole-trace result on [a, b) to rounding (tests/drive/test_chunking.py).
@@ -20,7 +29,7 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -71,16 +80,28 @@ def trace_fs(trace: Trace) -> float:
     return float(np.round(trace.fs, 6))
 
 
-def run_chain(sig: AxisSignals,
-              effects: Mapping[str, Any]) -> tuple[FloatArray, dict[str, FloatArray]]:
-    """(process torque [N*m], effect torques by name) of one axis."""
+CROSS_AXIS_ITERATIONS = 2
+"""Re-runs of the cross-axis chains when more than one axis has a cross-axis effect [-]."""
+
+
+def is_cross_axis(effects: Mapping[str, Any]) -> bool:
+    """True when an effect of the chain reads the other axes' forces (``cross_axis = True``)."""
+    return any(bool(getattr(e, "cross_axis", False)) for e in effects.values())
+
+
+def run_chain(sig: AxisSignals, effects: Mapping[str, Any],
+              other_force_n: Mapping[str, FloatArray] | None = None
+              ) -> tuple[FloatArray, dict[str, FloatArray]]:
+    """(process torque [N*m], effect torques by name) of one axis; ``other_force_n``: the other
+    axes' process forces on the tool [N] for cross-axis effects (ChainContext.other_force_n)."""
     r = sig.torque_nm.copy()
     comps: dict[str, FloatArray] = {}
+    others: Mapping[str, FloatArray] = {} if other_force_n is None else other_force_n
     for name, eff in effects.items():
         if eff.warmup_s > WARMUP_S:
             raise ValueError(f"effect {name!r} has memory {eff.warmup_s} s > WARMUP_S = "
                              f"{WARMUP_S} s; chunked estimation would not be exact")
-        tau = eff.predict(sig, ChainContext(r, comps))
+        tau = eff.predict(sig, ChainContext(r, comps, others))
         r -= tau
         comps[name] = tau
     return r, comps
@@ -172,6 +193,19 @@ def estimate(trace: Trace, machine: MachineDescription, model: DriveModel, *,
         out[a] = tau_p * (cfg.force_per_torque * cfg.tool_force_sign)
         if components:
             comps_out[a] = {**comps, "process": tau_p}
+    cross = [a for a in trace.axis_names if is_cross_axis(model.axes[a].effects)]
+    if cross:
+        iters = 1 if len(cross) == 1 else CROSS_AXIS_ITERATIONS
+        _check_cross_memory(model, trace.axis_names, cross, iters)
+        for _ in range(iters):
+            prev = dict(out)
+            for a in cross:
+                cfg = machine.axes[a]
+                tau_p, comps = run_chain(sigs[a], model.axes[a].effects,
+                                         {b: f for b, f in prev.items() if b != a})
+                out[a] = tau_p * (cfg.force_per_torque * cfg.tool_force_sign)
+                if components:
+                    comps_out[a] = {**comps, "process": tau_p}
     flags: dict[str, npt.NDArray[np.bool_]] = {}
     cr_force: dict[str, FloatArray] = {}
     if stalled is not None and "x" in sigs and "y" in sigs:
@@ -200,6 +234,38 @@ def estimate(trace: Trace, machine: MachineDescription, model: DriveModel, *,
                 comps_out[q]["process"] = tau_new
             out[q] = new
     return ForceEstimate(trace.time_s, out, comps_out, "chain", flags, cr_force)
+
+
+def _check_cross_memory(model: DriveModel, axes: Sequence[str], cross: Sequence[str],
+                        iters: int) -> None:
+    """Refuse a model whose cross-axis re-runs would make chunked estimation inexact.
+
+    Memory of a chain: M_a = the largest ``warmup_s`` of its effects (the single-pass contract).
+    A re-run of axis a reads the other axes' previous-pass forces through the part of its chain
+    from the first cross-axis effect on (tail_a = sum of those effects' ``warmup_s``), so
+    M_a^(k) = max(M_a, tail_a + max_{b != a} M_b^(k-1)), M^(0) = M; every M_a^(iters) must stay
+    <= WARMUP_S."""
+    mem = {a: max((float(e.warmup_s) for e in model.axes[a].effects.values()), default=0.0)
+           for a in axes}
+    tail: dict[str, float] = {}
+    first: dict[str, str] = {}
+    for a in cross:
+        effs = list(model.axes[a].effects.items())
+        k = next(i for i, (_, e) in enumerate(effs) if getattr(e, "cross_axis", False))
+        first[a] = effs[k][0]
+        tail[a] = sum(float(e.warmup_s) for _, e in effs[k:])
+    cur = dict(mem)
+    for _ in range(iters):
+        cur = {a: (max(mem[a], tail[a] + max((cur[b] for b in axes if b != a), default=0.0))
+                   if a in tail else cur[a]) for a in axes}
+    for a in cross:
+        if cur[a] > WARMUP_S:
+            raise ValueError(
+                f"axis {a}: cross-axis effect {first[a]!r} (memory {tail[a]:g} s with the "
+                f"modules after it) reads the other axes' forces, whose chains remember "
+                f"{max(mem[b] for b in axes if b != a):g} s: {cur[a]:g} s after {iters} "
+                f"re-run(s) exceeds WARMUP_S = {WARMUP_S} s, so chunked estimation would not "
+                "be exact; give the cross-axis effect a shorter memory or place it last")
 
 
 def _breakaway_n(effects: Mapping[str, Any], cfg: Any) -> float:

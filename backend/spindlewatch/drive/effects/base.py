@@ -6,8 +6,13 @@ An effect is a frozen dataclass of its fitted parameters with
 - ``predict(sig, ctx=None) -> ndarray`` — its torque at the motor [N*m] (subtracted from the
   running residual of the chain); ``ctx`` (:class:`ChainContext`) gives the running residual and
   the torques of the modules before it, for the few effects that need them (standstill, transfer),
+  and the other axes' process forces for the cross-axis effects,
 - ``warmup_s: ClassVar[float]`` — its memory [s]: its output at sample n depends on samples no
   older than ``n - warmup_s*fs - 2`` (the estimator's chunking rests on this),
+- optionally ``cross_axis: ClassVar[bool] = True``: it reads ``ctx.other_force_n`` (the other
+  axes' process forces on the tool); ``drive.estimate`` then re-runs the axis chain with the
+  other axes' first-pass forces (recurrent decoupling, seed 001 Fig. 2); without the class
+  variable an effect is single-axis and no second pass is run for it,
 
 and a module-level ``fit_<name>(sig, target, fctx) -> Fitted`` that estimates it from the target
 torque (the measured torque minus every other module's prediction).
@@ -36,10 +41,15 @@ class ChainContext:
 
     residual : measured torque minus the predictions of the modules before this one [N*m]
     components : those modules' torques by name [N*m]
+    other_force_n : the OTHER axes' process force estimates on the tool by axis name [N]
+        (same samples; empty in the first pass of ``drive.estimate`` and for single-axis
+        traces). Read only by effects with ``cross_axis = True``, e.g. friction growing with
+        the normal force on the guideways (seed 001 eq. 5-6: F_f = mu(v) F_N).
     """
 
     residual: FloatArray
     components: Mapping[str, FloatArray] = field(default_factory=dict)
+    other_force_n: Mapping[str, FloatArray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
