@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numba
 import numpy as np
 from scipy.optimize import minimize_scalar
 
@@ -71,32 +72,50 @@ class FrictionParams:
         s = np.divide(v, self.sign_speed_mm_s)
         return np.asarray(np.tanh(s, out=s), dtype=np.float64)
 
-    def _curve(self, v: FloatArray, s: FloatArray) -> FloatArray:
-        """c1 s + c4 v + c2 s exp(-|v| / v_s) with s = s(v) given; in place where possible
-        (the operations and their order of the plain formula, so the same numbers)."""
-        out = np.multiply(s, self.coulomb_nm)
-        t = np.multiply(v, self.viscous_nm_s_per_mm)
-        out += t
+    def _curve(self, v: FloatArray, s: FloatArray, g: FloatArray | None = None) -> FloatArray:
+        """c1 s + c4 v + c2 s exp(-|v| / v_s) [+ s g] with s = s(v) given: exp and tanh by
+        numpy (vectorised), the algebra fused in one compiled pass with the operations and
+        their order of the plain formula, so the same numbers."""
         if self.stribeck_nm != 0.0:
-            np.abs(v, out=t)
-            np.negative(t, out=t)
-            t /= self.stribeck_speed_mm_s
-            np.exp(t, out=t)
-            u = np.multiply(s, self.stribeck_nm)
-            u *= t
-            out += u
-        return out
+            e = _neg_abs_over(v, self.stribeck_speed_mm_s)
+            np.exp(e, out=e)
+        else:
+            e = np.zeros(0)
+        gg = np.zeros(0) if g is None else np.ascontiguousarray(g, dtype=np.float64)
+        return _combine(v, s, e, gg, self.coulomb_nm, self.viscous_nm_s_per_mm,
+                        self.stribeck_nm, self.stribeck_nm != 0.0, g is not None)
 
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
         """Friction torque [N*m] from the actual speed and position."""
-        v = np.asarray(sig.v_act, dtype=np.float64)
+        v = np.ascontiguousarray(sig.v_act, dtype=np.float64)
         s = self._sign(v)
-        out = self._curve(v, s)
-        if self.pos_knots_mm:
-            g = np.interp(sig.pos_mm, self.pos_knots_mm, self.pos_values_nm)
-            g *= s
-            out += g
-        return out
+        g = (np.interp(sig.pos_mm, self.pos_knots_mm, self.pos_values_nm)
+             if self.pos_knots_mm else None)
+        return self._curve(v, s, g)
+
+
+@numba.njit(cache=True, nogil=True)
+def _neg_abs_over(v: FloatArray, vs: float) -> FloatArray:
+    """-|v| / v_s per sample."""
+    out = np.empty(v.shape[0])
+    for i in range(v.shape[0]):
+        out[i] = -abs(v[i]) / vs
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _combine(v: FloatArray, s: FloatArray, e: FloatArray, g: FloatArray, c1: float, c4: float,
+             c2: float, stribeck: bool, pos: bool) -> FloatArray:
+    """((s c1 + v c4) + (s c2) e) + s g per sample (terms present as flagged)."""
+    out = np.empty(v.shape[0])
+    for i in range(v.shape[0]):
+        o = s[i] * c1 + v[i] * c4
+        if stribeck:
+            o += (s[i] * c2) * e[i]
+        if pos:
+            o += s[i] * g[i]
+        out[i] = o
+    return out
 
 
 def _hat_basis(x: FloatArray, knots: FloatArray) -> FloatArray:
