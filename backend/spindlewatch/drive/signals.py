@@ -61,12 +61,11 @@ def backward_diff2(x: FloatArray, fs: float) -> FloatArray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _diffs(x: FloatArray, fs: float) -> tuple[FloatArray, FloatArray]:
-    """(backward_diff(x, fs), backward_diff2(x, fs)) in one pass, the same operations in the
-    same order (bit for bit); x has at least 3 samples."""
+def _diffs(x: FloatArray, fs: float, d1: FloatArray, d2: FloatArray) -> None:
+    """d1, d2 = backward_diff(x, fs), backward_diff2(x, fs) in one pass, the same operations in
+    the same order (bit for bit); x has at least 3 samples. The outputs are allocated by numpy
+    (which asks for transparent huge pages: far fewer page faults than the kernel's own)."""
     n = x.shape[0]
-    d1 = np.empty(n)
-    d2 = np.empty(n)
     fs2 = fs * fs
     for i in range(1, n):
         d1[i] = (x[i] - x[i - 1]) * fs
@@ -75,7 +74,6 @@ def _diffs(x: FloatArray, fs: float) -> tuple[FloatArray, FloatArray]:
     d1[0] = d1[1]
     d2[0] = d2[2]
     d2[1] = d2[2]
-    return d1, d2
 
 
 def speed_accel(x: FloatArray, fs: float) -> tuple[FloatArray, FloatArray]:
@@ -83,7 +81,9 @@ def speed_accel(x: FloatArray, fs: float) -> tuple[FloatArray, FloatArray]:
     x = np.ascontiguousarray(x, dtype=np.float64)
     if x.shape[0] < 3:
         return backward_diff(x, fs), backward_diff2(x, fs)
-    return _diffs(x, float(fs))
+    d1, d2 = np.empty_like(x), np.empty_like(x)
+    _diffs(x, float(fs), d1, d2)
+    return d1, d2
 
 
 @dataclass(frozen=True)

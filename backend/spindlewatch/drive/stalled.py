@@ -173,12 +173,12 @@ def reconstruct(known_force_n: FloatArray, *, known_axis: str, stalled_q: BoolAr
 
 
 @numba.njit(cache=True, nogil=True)
-def _seg_trailing_mean(x: FloatArray, seg: IntArray, m: int) -> FloatArray:
+def _seg_trailing_mean(x: FloatArray, seg: IntArray, m: int, out: FloatArray,
+                       cs: FloatArray) -> FloatArray:
     """:func:`trailing_mean` restarted at every run start ``seg`` (sorted, seg[0] = 0): the
-    same running sum and the same operations as per-run np.cumsum, bit for bit."""
+    same running sum and the same operations as per-run np.cumsum, bit for bit (out and the
+    scratch cs allocated by numpy)."""
     n = x.shape[0]
-    out = np.empty(n)
-    cs = np.empty(n)
     r = 0
     acc = 0.0
     a = 0
@@ -198,11 +198,10 @@ def _seg_trailing_mean(x: FloatArray, seg: IntArray, m: int) -> FloatArray:
 
 
 @numba.njit(cache=True, nogil=True)
-def _seg_forgetting(x: FloatArray, seg: IntArray, lam: float) -> FloatArray:
+def _seg_forgetting(x: FloatArray, seg: IntArray, lam: float, y: FloatArray) -> FloatArray:
     """EW_lambda(x) = lfilter([1 - lam], [1, -lam], x) restarted from zero state at every run
     start ``seg`` (the operations of scipy's direct form II transposed, bit for bit)."""
     n = x.shape[0]
-    y = np.empty(n)
     b0 = 1.0 - lam
     r = 0
     z = 0.0
@@ -224,7 +223,17 @@ def _run(fp: FloatArray, fq: FloatArray, known_axis: str, breakaway_n: float, re
     (force, window, s), module doc."""
     n = fp.shape[0]
     seg = np.zeros(1, np.int64) if seg is None else np.asarray(seg, np.int64)
-    fpm = _seg_trailing_mean(fp, seg, m)
+    scratch = np.empty(n)
+
+    def tmean(x: FloatArray) -> FloatArray:
+        return _seg_trailing_mean(np.ascontiguousarray(x, np.float64), seg, m, np.empty(n),
+                                  scratch)
+
+    def forget(x: FloatArray) -> FloatArray:
+        return _seg_forgetting(x, seg, lam, np.empty(n))
+
+    lam = math.exp(-1.0 / (o.memory_s * fs))
+    fpm = tmean(fp)
     age = np.arange(n) - np.repeat(seg, np.diff(np.append(seg, n)))
     window = (age >= m - 1) & (np.abs(fpm) > o.min_force_n)
     h = np.hypot(vx, vy)
@@ -239,16 +248,15 @@ def _run(fp: FloatArray, fq: FloatArray, known_axis: str, breakaway_n: float, re
     fy = c * (my[0] * w0[0] + my[1] * w0[1]) + (my[2] * w0[2] + my[3] * w0[3])
     gx, gy = fx * ca - fy * sa, fx * sa + fy * ca
     own, other = (gx, gy) if known_axis == "x" else (gy, gx)
-    b = _seg_trailing_mean(np.ascontiguousarray(own), seg, m)
-    lam = math.exp(-1.0 / (o.memory_s * fs))
+    b = tmean(own)
     wf = window.astype(np.float64)
-    ew_bb = _seg_forgetting(wf * b * b, seg, lam)
-    ew_bf = _seg_forgetting(wf * b * fpm, seg, lam)
+    ew_bb = forget(wf * b * b)
+    ew_bf = forget(wf * b * fpm)
     i_d = ew_bb / o.force_sigma_n ** 2
     i_p = 0.0 if math.isinf(o.prior_sigma) else 1.0 / o.prior_sigma ** 2
     q = np.divide(ew_bf, ew_bb, out=np.ones_like(ew_bb), where=ew_bb > 0)
     s = np.divide(i_d * q + i_p, i_d + i_p, out=np.ones_like(q), where=(i_d + i_p) > 0)
     mean_q = s * other
-    fq_m = _seg_trailing_mean(fq, seg, m)
+    fq_m = tmean(fq)
     pred = np.clip(mean_q, fq_m - breakaway_n, fq_m + breakaway_n) + (fq - fq_m)
     return np.where(window, pred, 0.0), window, np.asarray(s, np.float64)

@@ -77,13 +77,14 @@ class FrictionParams:
         numpy (vectorised), the algebra fused in one compiled pass with the operations and
         their order of the plain formula, so the same numbers."""
         if self.stribeck_nm != 0.0:
-            e = _neg_abs_over(v, self.stribeck_speed_mm_s)
+            e = _neg_abs_over(v, self.stribeck_speed_mm_s, np.empty_like(v))
             np.exp(e, out=e)
         else:
             e = np.zeros(0)
         gg = np.zeros(0) if g is None else np.ascontiguousarray(g, dtype=np.float64)
         return _combine(v, s, e, gg, self.coulomb_nm, self.viscous_nm_s_per_mm,
-                        self.stribeck_nm, self.stribeck_nm != 0.0, g is not None)
+                        self.stribeck_nm, self.stribeck_nm != 0.0, g is not None,
+                        np.empty_like(v))
 
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
         """Friction torque [N*m] from the actual speed and position."""
@@ -95,9 +96,8 @@ class FrictionParams:
 
 
 @numba.njit(cache=True, nogil=True)
-def _neg_abs_over(v: FloatArray, vs: float) -> FloatArray:
-    """-|v| / v_s per sample."""
-    out = np.empty(v.shape[0])
+def _neg_abs_over(v: FloatArray, vs: float, out: FloatArray) -> FloatArray:
+    """out = -|v| / v_s per sample (out allocated by numpy: huge pages)."""
     for i in range(v.shape[0]):
         out[i] = -abs(v[i]) / vs
     return out
@@ -105,9 +105,8 @@ def _neg_abs_over(v: FloatArray, vs: float) -> FloatArray:
 
 @numba.njit(cache=True, nogil=True)
 def _combine(v: FloatArray, s: FloatArray, e: FloatArray, g: FloatArray, c1: float, c4: float,
-             c2: float, stribeck: bool, pos: bool) -> FloatArray:
-    """((s c1 + v c4) + (s c2) e) + s g per sample (terms present as flagged)."""
-    out = np.empty(v.shape[0])
+             c2: float, stribeck: bool, pos: bool, out: FloatArray) -> FloatArray:
+    """out = ((s c1 + v c4) + (s c2) e) + s g per sample (terms present as flagged)."""
     for i in range(v.shape[0]):
         o = s[i] * c1 + v[i] * c4
         if stribeck:

@@ -133,10 +133,10 @@ def _capture_offsets(out: FloatArray, resid: FloatArray, tau: FloatArray, s0: In
 
 
 @numba.njit(cache=True, nogil=True)
-def _first_order(x: FloatArray, b0: float, p: float) -> FloatArray:
+def _first_order(x: FloatArray, b0: float, p: float, y: FloatArray) -> FloatArray:
     """y[n] = b0 x[n] + p y[n-1], y[-1] = 0: the operations of scipy's lfilter([b0], [1, -p])
-    (direct form II transposed: y = x b0 + z, z = x 0 - y (-p)), bit for bit."""
-    y = np.empty(x.shape[0])
+    (direct form II transposed: y = x b0 + z, z = x 0 - y (-p)), bit for bit; y: the output,
+    allocated by numpy (huge pages)."""
     z = 0.0
     for i in range(x.shape[0]):
         yi = x[i] * b0 + z
@@ -149,7 +149,8 @@ def pt1(x: FloatArray, time_constant_s: float, fs: float) -> FloatArray:
     """First-order delay y' = (x - y)/T_n, exact discretisation (step invariant), zero state:
     y[n] = (1 - p) x[n] + p y[n-1], p = exp(-1 / (fs T_n))."""
     p = math.exp(-1.0 / (fs * time_constant_s))
-    return _first_order(np.ascontiguousarray(x, dtype=np.float64), 1.0 - p, p)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    return _first_order(x, 1.0 - p, p, np.empty_like(x))
 
 
 @dataclass(frozen=True)
