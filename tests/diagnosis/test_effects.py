@@ -138,8 +138,8 @@ def test_thermal_fit_is_blind_to_the_coulomb_level(sweep_sig: AxisSignals,
     """Backfitting hands the drift fit a target from which the friction module has already taken
     a (biased) Coulomb/viscous level. The fit profiles those directions out, so its (A, B, T)
     are the same whatever level was taken (invariant to 1e-9); the drift over the record within
-    3 % and T within 15 % (noise-free the fit gives T within 1.5 %, the refined grid's step; on
-    this 55 s sweep the 0.02 N*m noise spreads T over -2 ... +10 % for seeds 0-3): T = 0.3
+    3 % and T within 15 % (noise-free the fit gives T within 2.5 %, the refined grid's step; on
+    this 55 s sweep the 0.02 N*m noise spreads T over +2 ... +13 % for seeds 0-3): T = 0.3
     record, a curved drift that a Coulomb offset cannot mimic. Before the profiling the second
     fit locked onto a 2-3x longer T."""
     t_end = float(sweep_sig.t[-1])

@@ -6,7 +6,7 @@ registered in the drive registry (``default=False``: ``identify`` fits them only
 | stribeck_friction | s(v) c2 exp(-abs(v)/v_S) | speed |
 | position_dependent_friction | s(v) g(x), g half-range Fourier series | position |
 | position_periodic_ripple | w(abs(v)/lambda) A cos(2 pi x/lambda + phi) | position modulo lambda |
-| reversal_hysteresis | A s_dir exp(-(d/d0)^q), d travel since reversal | distance since reversal |
+| reversal_hysteresis | gap box A sgn(v) + impact v_c h(t - t_c), or A s_dir exp(-(d/d0)^q) | d |
 | thermal_drift | (A s(v) + B v)(1 - exp(-(t - t0)/T)) | elapsed time |
 | load_dependent_friction | mu s(v) F_perp / k_F (F_perp: other axes' force) | F_perp |
 | inertia_mismatch | dJ r a_model (base model's G) | setpoint acceleration |
@@ -102,8 +102,7 @@ def _sum_ripple(p: Any, cfg: AxisConfig, base: Mapping[str, Any]) -> dict[str, f
 
 
 def _sum_reversal(p: Any, cfg: AxisConfig, base: Mapping[str, Any]) -> dict[str, float]:
-    return {"amplitude_nm": p.amplitude_nm, "amplitude_n": p.amplitude_nm * _kf(cfg),
-            "extent_um": p.extent_mm * 1e3, "shape": p.shape}
+    return dict(p.figures(_kf(cfg)))
 
 
 def _sum_thermal(p: Any, cfg: AxisConfig, base: Mapping[str, Any]) -> dict[str, float]:
@@ -167,7 +166,8 @@ CANDIDATES: dict[str, Candidate] = {c.name: c for c in (
               position_friction.fit_position_dependent_friction, 22.0, False, "air", 6,
               "s(v) g(x), g = sum_k a_k cos(k pi u) + b_k sin(k pi u)", _sum_posfric, _c_pos),
     Candidate("reversal_hysteresis", reversal.ReversalParams, reversal.fit_reversal_hysteresis,
-              25.0, False, "air", 3, "A s_dir exp(-(d/d0)^q), d = travel since reversal",
+              25.0, False, "air", 3, "backlash: A sgn(v) over the gap + v_c h(t - t_contact) "
+              "(impact); pre-sliding: A s_dir exp(-(d/d0)^q), d = travel since reversal",
               _sum_reversal, _c_rev),
     Candidate("thermal_drift", thermal.ThermalDriftParams, thermal.fit_thermal_drift, 26.0, False,
               "air", 3, "(A s(v) + B v)(1 - exp(-(t - t0)/T))", _sum_thermal, _c_time),

@@ -45,14 +45,14 @@ def constant_speed_rows(sig: AxisSignals) -> BoolArray:
     return np.asarray((np.abs(sig.v_set) > 1e-9) & (np.abs(sig.a_set) < 1.0), dtype=np.bool_)
 
 
-def reversal_distance(pos_set_mm: FloatArray, v_set: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """(d, s): setpoint travel since the last direction change [mm] and the direction [-1, 0, 1].
+def reversal_anchor(pos_set_mm: FloatArray, v_set: FloatArray) -> tuple[npt.NDArray[np.int64],
+                                                                          FloatArray]:
+    """(anchor, s): index of the sample where the motion last turned (-1 before the first
+    reversal of the record) and the held direction [-1, 0, 1] per sample.
 
     The direction is sign(v_set) held through standstills (a stop and a restart in the same
     direction is no reversal). A reversal is a change of that held direction; its anchor is the
-    setpoint where the motion turned (the last sample of the previous direction), and
-    ``d[n] = |x_set[n] - x_set[anchor]|``. Before the first reversal of the record d = inf.
-    Causal: d[n] uses samples <= n only.
+    last sample of the previous direction. Causal: uses samples <= n only.
     """
     n = pos_set_mm.shape[0]
     raw = np.sign(v_set)
@@ -60,15 +60,24 @@ def reversal_distance(pos_set_mm: FloatArray, v_set: FloatArray) -> tuple[FloatA
     nz = raw != 0
     last_nz = np.maximum.accumulate(np.where(nz, idx, -1))
     held = np.where(last_nz >= 0, raw[np.maximum(last_nz, 0)], 0.0)
-    change = np.zeros(n, dtype=bool)
     # held direction changes between two non-zero values
     prev_held = np.concatenate([[0.0], held[:-1]])
     change = (held != prev_held) & (prev_held != 0) & (held != 0)
     anchor = np.maximum.accumulate(np.where(change, idx - 1, -1))
-    d = np.full(n, math.inf)
+    return anchor.astype(np.int64), np.asarray(held, dtype=np.float64)
+
+
+def reversal_distance(pos_set_mm: FloatArray, v_set: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(d, s): setpoint travel since the last direction change [mm] and the direction [-1, 0, 1].
+
+    ``d[n] = |x_set[n] - x_set[anchor]|`` with the anchor of :func:`reversal_anchor`; before the
+    first reversal of the record d = inf. Causal: d[n] uses samples <= n only.
+    """
+    anchor, held = reversal_anchor(pos_set_mm, v_set)
+    d = np.full(pos_set_mm.shape[0], math.inf)
     ok = anchor >= 0
     d[ok] = np.abs(pos_set_mm[ok] - pos_set_mm[anchor[ok]])
-    return d, np.asarray(held, dtype=np.float64)
+    return d, held
 
 
 def small_lstsq(A: FloatArray, y: FloatArray) -> FloatArray:

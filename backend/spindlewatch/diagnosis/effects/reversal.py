@@ -1,50 +1,102 @@
-"""Reversal hysteresis: the torque missing (backlash) or building up (pre-sliding) over the first
-travel after a direction change.
+"""Reversal hysteresis: backlash (lost motion in the transmission) or pre-sliding at a direction
+change, as torque at the motor [N*m].
 
-Model (at the motor)::
+Two physical structures; the fit takes the one with the lower information criterion.
 
-    tau_H = A * s_dir * h(d),   h(d) = exp(-(d / d0)^q)                          [N*m]
+**backlash** (``mode = "backlash"``). With the position loop closed on the MOTOR encoder and the
+trace's position measured on the LOAD (the simulator's and most machines' indirect measurement),
+a reversal of the setpoint makes the motor cross the gap of width b while the load stands still:
+the spring force through the nut is zero, so the motor torque is its own friction (and its own
+inertia) only, ``tau = T_fm s_dir + J_m r a``. The basic model predicts the axis friction from the
+LOAD speed, which is zero there: the gap shows as a box ``A s_dir`` over the gap traversal, A the
+motor-side friction the gap exposes. The box is located on the trace itself: from the setpoint
+reversal until the measured load has moved ``still_um`` in the new direction (the contact).
+At the contact the motor side hits the standing load at the drive's speed v_c: the load's
+momentum m v_c comes through the nut as a short impulse the speed loop answers (a torque spike of
+about kp * dw, dw the speed the motor loses sharing its momentum with the load, then the
+integrator's and the position loop's make-up). The loop is linear, so the torque is the contact
+speed times an impulse response h(tau) of the closed loop, tau the time since the contact::
 
-d the setpoint travel since the last reversal [mm] (diagnosis.effects._common.reversal_distance),
-s_dir the held direction of the setpoint. q = 1 is Dahl's pre-sliding law (friction builds up
-exponentially over the pre-sliding distance d0 after a reversal, Dahl 1968 / LuGre's bristle
-deflection), q = 4 a near box of width ~d0: a dead zone (backlash) of lost motion d0 in which the
-motor turns without moving, and so without pulling, the load. A < 0 is a torque deficit (the
-basic friction model predicts full friction too early), A > 0 an excess (breakaway overshoot).
-Fit: linear in A for every (d0, q) of a grid (d0 log 2 um .. 3 mm, 16 points, q in {1, 2, 4}),
-then d0 on a finer grid between the best one's neighbours.
+    tau_H = G(n) (A sgn(v_set) + r_m (J_g a_m[n] + J_l (a_m[n] - a_m[n-1])))
+            + v_c h(tau_n),   h(tau) = sum_m h_m phi_m(tau)                            [N*m]
 
-Memory: the effect is zero once d >> d0; its output depends on the last reversal, so a chunk
-whose warm-up (``warmup_s`` = 60 s) contains no motion before a reversal misses it (an axis
-standing still for more than a minute before reversing).
+G the gap phase; a_m the closed-loop model acceleration of the basic inertia module
+(drive.effects.inertia: the setpoint acceleration through G(s), identified from the same speed
+tracking, so the same a_m), r_m = 2 pi i / p [rad/mm]: the basic module's a_m is the LOAD's
+speed response (identified from the load-side position), and in the gap the load stands still,
+so the basic inertia torque J a_m is not there: J_g ~ -J of the basic module (J_l the same for
+its lead term; the motor's own J_m a_set falls into the acceleration phases, not fitted);
+phi_m piecewise-linear hats on the knots ``impact_knots_ms`` (0 ... 40 ms, the
+loop's answer is over within ~2 integral times), h_m [N*m per mm/s] fitted linearly. The contact
+falls between two samples: tau_n = k T + tau_c, tau_c = delta / |v_set| from the load travel
+delta in the sample interval of the contact (the trace resolves the 1-4 ms spike only through
+this sub-sample timing). The impulse ``I = integral h dtau`` [N*m*s per mm/s] times the
+force-per-torque k_F is the mass the catch accelerates, reported as ``impact_mass_kg`` (about
+the load mass when the catch is rigid). Outside G and the impact window the effect is zero.
+Evidence reported besides: the lost motion from the position lag (setpoint minus load position
+at constant speed, ``lag = s_dir (b/2 + F/k) + c v + e0``; ``gap_um`` = 2 x its direction part,
+valid for motor-side feedback; F/k the elastic deflection, ~1 um here) and the median setpoint
+travel from the reversal to the contact (``extent_mm``).
+
+**travel** (``mode = "travel"``): ``tau_H = A s_dir exp(-(d/d0)^q)``, d the setpoint travel since
+the last reversal [mm]: q = 1 Dahl's pre-sliding law (friction builds up exponentially over the
+pre-sliding distance d0, Dahl 1968 / LuGre's bristle deflection, Canudas de Wit et al. 1995),
+q = 4 a near box of width ~d0 (lost motion where the load position does not show it, e.g. a
+load-side feedback). A < 0 a deficit, A > 0 an excess (breakaway overshoot). Fit: linear in A for
+every (d0, q) of a grid (d0 log 2 um .. 3 mm, 16 points, q in {1, 2, 4}), then a finer d0 grid.
+
+Memory: zero once the load moves beyond W after the last reversal; the output depends on the last
+reversal, so a chunk whose warm-up (``warmup_s`` = 60 s) holds no motion before a reversal misses
+it (an axis standing still for more than a minute before reversing).
 """
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from spindlewatch.diagnosis.effects._common import (
+    constant_speed_rows,
     grid_lstsq,
     moving_rows,
     need_rows,
     nuisance_from,
     refine_log,
+    reversal_anchor,
     reversal_distance,
+    small_lstsq,
 )
 from spindlewatch.drive.effects.base import ChainContext, FitContext, Fitted, FloatArray, rms
+from spindlewatch.drive.effects.inertia import closed_loop as closed_loop_filter
+from spindlewatch.drive.effects.inertia import fit_closed_loop
 from spindlewatch.drive.signals import AxisSignals
 
 D0_GRID_MM = tuple(float(x) for x in np.geomspace(0.002, 3.0, 16))
 SHAPES = (1.0, 2.0, 4.0)
+IMPACT_KNOTS_MS = (0.0, 1.5, 3.0, 4.5, 6.0, 8.0, 10.0, 13.0, 16.0, 20.0, 25.0, 30.0, 40.0)
+"""Knots of h(tau) [ms]: dense over the spike (the two-mass catch takes ~4 ms here), sparse over
+the loop's make-up; the last knot ends the impact window."""
+MIN_STILL_UM = 0.5
+MIN_GAP_UM = 5.0
+"""Smallest lost motion (from the position lag) for which the backlash structure is offered: below
+it the lag's direction part is the elastic deflection 2 F/k (~1.4 um on the example X axis) and
+following errors, and a 'gap phase' of a sample or two would only re-fit the basic inertia
+model's transient after a reversal (a spurious gain on clean traces)."""
 
 
 @dataclass(frozen=True)
 class ReversalParams:
-    """amplitude_nm : A [N*m]; extent_mm : d0 [mm]; shape : q [-]."""
+    """amplitude_nm : A [N*m]; extent_mm : d0 [mm] (travel) / median setpoint travel to the
+    contact [mm] (backlash); shape : q [-] (travel); mode : "travel" | "backlash";
+    still_um : load travel marking the contact [um]; impact_knots_ms : knots of h [ms];
+    impact_nm_s_per_mm : h_m [N*m per mm/s]; gap_inertia_kgm2 : (J_g, J_l) [kg*m^2];
+    closed_loop : (w0 [rad/s], zeta, delay [samples]) of a_m; gap_um : lost motion from the
+    position lag [um] (evidence, not used by predict)."""
 
     name: ClassVar[str] = "reversal_hysteresis"
     warmup_s: ClassVar[float] = 60.0
@@ -52,9 +104,46 @@ class ReversalParams:
     amplitude_nm: float
     extent_mm: float
     shape: float = 1.0
+    mode: str = "travel"
+    still_um: float = MIN_STILL_UM
+    impact_knots_ms: tuple[float, ...] = ()
+    impact_nm_s_per_mm: tuple[float, ...] = ()
+    gap_um: float = math.nan
+    gap_inertia_kgm2: tuple[float, ...] = ()
+    closed_loop: tuple[float, ...] = ()
+
+    def figures(self, force_per_torque: float) -> dict[str, float]:
+        """The physical figures of the report (k_F = force_per_torque [N per N*m]):
+        amplitude_nm / amplitude_n (A), extent_um, shape, backlash (1/0), and for backlash
+        gap_um, impact_mass_kg (k_F I), impact_impulse_nm_s_per_mm, gap_inertia_kgm2, still_um."""
+        out = {"amplitude_nm": self.amplitude_nm,
+               "amplitude_n": self.amplitude_nm * force_per_torque,
+               "extent_um": self.extent_mm * 1e3, "shape": self.shape,
+               "backlash": 1.0 if self.mode == "backlash" else 0.0}
+        if self.mode == "backlash":
+            out.update({"gap_um": self.gap_um, "still_um": self.still_um,
+                        "impact_impulse_nm_s_per_mm": self.impact_impulse_nm_s_per_mm,
+                        "impact_mass_kg": self.impact_impulse_nm_s_per_mm * 1e3
+                        * force_per_torque,
+                        "gap_inertia_kgm2": (self.gap_inertia_kgm2[0]
+                                             if self.gap_inertia_kgm2 else 0.0)})
+        return out
+
+    @property
+    def impact_impulse_nm_s_per_mm(self) -> float:
+        """I = integral of h over the window [N*m*s per mm/s] (trapezoid = exact for hats)."""
+        if len(self.impact_knots_ms) < 2:
+            return 0.0
+        return float(np.trapezoid(self.impact_nm_s_per_mm,
+                                  np.asarray(self.impact_knots_ms) * 1e-3))
 
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
         """Reversal torque [N*m]."""
+        if self.mode == "backlash":
+            knots = tuple(k * 1e-3 for k in self.impact_knots_ms)
+            D = backlash_design(sig, self.still_um, knots, self.closed_loop)
+            c = np.array([self.amplitude_nm, *self.gap_inertia_kgm2, *self.impact_nm_s_per_mm])
+            return np.asarray(D @ c, dtype=np.float64)
         d, s = reversal_distance(sig.pos_set_mm, sig.v_set)
         return self.amplitude_nm * column(d, s, self.extent_mm, self.shape)
 
@@ -66,8 +155,159 @@ def column(d: FloatArray, s: FloatArray, d0: float, q: float) -> FloatArray:
     return np.asarray(np.where(np.isfinite(d), s * h, 0.0), dtype=np.float64)
 
 
+def gap_phase(sig: AxisSignals, still_um: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(G, k, d_c): G the gap phase [bool as 0/1] (after a setpoint reversal, before the load
+    has moved ``still_um`` in the new direction from its extreme since the reversal); k samples
+    since the contact (-1 where none in the current direction); d_c the setpoint travel from the
+    reversal to the contact [mm] at the contact sample (nan elsewhere). Causal, vectorised."""
+    n = sig.n
+    idx = np.arange(n)
+    anchor, s = reversal_anchor(sig.pos_set_mm, sig.v_set)
+    ok = anchor >= 0
+    a = np.maximum(anchor, 0)
+    x = sig.pos_mm
+    u = s * x
+    # running minimum of s x over [anchor, n] per segment (segments separated by a descending
+    # offset larger than the travel range, so an earlier segment never sets a later minimum)
+    seg = np.cumsum(np.concatenate([[0], (np.diff(anchor) != 0).astype(np.int64)]))
+    big = 4.0 * float(np.max(np.abs(x))) + 1.0 if n else 1.0
+    run = np.minimum.accumulate(u - seg * big) + seg * big
+    run = np.minimum(run, s * x[a])
+    moved = ok & (u - run >= still_um * 1e-3)
+    last_moved = np.maximum.accumulate(np.where(moved, idx, -1))
+    contacted = ok & (last_moved > anchor)
+    G = ok & ~contacted
+    prev = np.concatenate([[False], contacted[:-1]]) & (np.concatenate([[-2], anchor[:-1]])
+                                                        == anchor)
+    ev = contacted & ~prev
+    last_ev = np.maximum.accumulate(np.where(ev, idx, -1))
+    k = np.where(contacted & (last_ev > anchor), idx - last_ev, -1)
+    d_c = np.where(ev, np.abs(sig.pos_set_mm - sig.pos_set_mm[a]), np.nan)
+    return G.astype(np.float64), k.astype(np.float64), d_c
+
+
+def hats(tau_s: FloatArray, knots_s: tuple[float, ...]) -> FloatArray:
+    """(n, len(knots)) piecewise-linear (hat) basis on the knots at ``tau_s`` [s]; zero outside
+    [knots[0], knots[-1]]."""
+    kn = np.asarray(knots_s, dtype=np.float64)
+    out = np.zeros((tau_s.shape[0], kn.size))
+    for m in range(kn.size):
+        lo = kn[m - 1] if m > 0 else kn[m]
+        hi = kn[m + 1] if m + 1 < kn.size else kn[m]
+        up = (tau_s >= lo) & (tau_s <= kn[m])
+        dn = (tau_s > kn[m]) & (tau_s <= hi)
+        if kn[m] > lo:
+            out[up, m] = (tau_s[up] - lo) / (kn[m] - lo)
+        else:
+            out[up, m] = 1.0
+        if hi > kn[m]:
+            out[dn, m] = (hi - tau_s[dn]) / (hi - kn[m])
+    return out
+
+
+def contact_time(sig: AxisSignals, still_um: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(G, tau, v_c): the gap phase (0/1), the time since the contact [s] (nan where no contact
+    in the current direction) and the signed contact speed [mm/s] (the setpoint speed at the
+    contact sample, held until the next reversal).
+
+    The contact falls inside the sample interval in which the load starts moving: tau at the
+    contact sample = delta / |v_set|, delta the load travel from its extreme so far (the load
+    moves at about the drive's speed right after the catch), clipped to one sample period."""
+    G, k, _ = gap_phase(sig, still_um)
+    _, s = reversal_anchor(sig.pos_set_mm, sig.v_set)
+    n = sig.n
+    idx = np.arange(n)
+    ev = k == 0
+    T = 1.0 / sig.fs
+    vabs = np.abs(sig.v_set)
+    u = s * sig.pos_mm
+    # travel of the load in the sample of the contact: from the previous sample (still) on
+    prev = np.concatenate([u[:1], u[:-1]])
+    delta = np.clip(u - prev, 0.0, None)
+    tc = np.where(ev & (vabs > 1e-9), np.clip(delta / np.maximum(vabs, 1e-9), 0.0, T), 0.0)
+    last_ev = np.maximum.accumulate(np.where(ev, idx, -1))
+    j = np.maximum(last_ev, 0)
+    has = (k >= 0) & (last_ev >= 0)
+    tau = np.where(has, k * T + tc[j], np.nan)
+    v_c = np.where(has, s * vabs[j], 0.0)
+    return G, tau, v_c
+
+
+def backlash_design(sig: AxisSignals, still_um: float, knots_s: tuple[float, ...],
+                    closed_loop: tuple[float, ...] = ()) -> FloatArray:
+    """(n, 1 [+ 2] + len(knots)) columns: sgn(v_set) G, [G r_m a_m, G r_m (a_m[n] - a_m[n-1])
+    when ``closed_loop`` = (w0, zeta, delay) is given], then v_c h_m(tau) (module doc)."""
+    G, tau, v_c = contact_time(sig, still_um)
+    t = np.where(np.isfinite(tau), tau, -1.0)
+    H = hats(t, knots_s) if knots_s else np.zeros((sig.n, 0))
+    cols = [np.sign(sig.v_set) * G]
+    if closed_loop:
+        w0, zeta, delay = closed_loop
+        am = sig.config.motor_rad_per_mm * closed_loop_filter(sig.a_set, w0, zeta, int(delay),
+                                                              sig.fs)
+        prev = np.concatenate([am[:1], am[:-1]])
+        cols += [G * am, G * (am - prev)]
+    return np.column_stack([*cols, v_c[:, None] * H])
+
+
+def still_threshold_um(sig: AxisSignals) -> float:
+    """Load travel that marks the contact [um]: 5 position quanta (smallest non-zero step of the
+    recorded position) or 6 x the robust noise of the position increments at standstill, at
+    least 0.5 um."""
+    dx = np.abs(np.diff(sig.pos_mm))
+    nz = dx[dx > 0]
+    q = float(nz.min()) if nz.size else 0.0
+    still = np.abs(sig.v_set[1:]) < 1e-9
+    noise = 1.4826 * float(np.median(dx[still])) if np.any(still) else 0.0
+    return max(5.0 * q * 1e3, 6.0 * noise * 1e3, MIN_STILL_UM)
+
+
+def lag_gap_um(sig: AxisSignals, rows: np.ndarray, k: FloatArray, K: int) -> float:
+    """Lost motion b [um] from the position lag x_set - x at constant speed after the impact
+    window: lag = s_dir (b/2 + F/k) + c v_set + e0 (module doc); nan without both directions."""
+    _, s = reversal_anchor(sig.pos_set_mm, sig.v_set)
+    m = rows & constant_speed_rows(sig) & (k >= 2 * K)
+    if int(np.sum(m & (s > 0))) < 20 or int(np.sum(m & (s < 0))) < 20:
+        return math.nan
+    lag = sig.pos_set_mm - sig.pos_mm
+    A = np.column_stack([s, sig.v_set, np.ones(sig.n)])[m]
+    c = small_lstsq(A, lag[m])
+    return float(2.0 * c[0] * 1e3)
+
+
+_SETUP_CACHE: dict[bytes, tuple[tuple[float, ...], FloatArray]] = {}
+
+
+def _backlash_setup(sig: AxisSignals, still: float) -> tuple[tuple[float, ...], FloatArray]:
+    """(closed loop (w0, zeta, delay), backlash design) of ``sig``, memoised on the signals'
+    content: the selection fits the candidate on five folds and the whole record and the chain
+    refit once per backfitting sweep, all on the same signals (the closed-loop identification
+    alone takes ~0.2 s)."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (sig.pos_mm, sig.pos_set_mm, sig.t[:2]):
+        h.update(np.ascontiguousarray(a).tobytes())
+    h.update(repr((still, sig.fs, sig.config)).encode())
+    key = h.digest()
+    hit = _SETUP_CACHE.get(key)
+    if hit is not None:
+        return hit
+    moving = (np.abs(sig.v_set) > 1e-9) | (np.abs(sig.a_set) > 1e-9)
+    w0, zeta, delay, _ = fit_closed_loop(sig, moving)  # as the basic inertia module's G
+    cl = (float(w0), float(zeta), float(delay))
+    D = backlash_design(sig, still, tuple(k * 1e-3 for k in IMPACT_KNOTS_MS), cl)
+    if len(_SETUP_CACHE) >= 4:
+        _SETUP_CACHE.pop(next(iter(_SETUP_CACHE)))
+    _SETUP_CACHE[key] = (cl, D)
+    return cl, D
+
+
+def _bic(sse: float, n: int, k: int) -> float:
+    return n * math.log(max(sse, 1e-300) / max(n, 1)) + k * math.log(max(n, 2))
+
+
 def fit_reversal_hysteresis(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitted:
-    """Fit A, d0, q to ``target`` [N*m] (options: ``nuisance``)."""
+    """Fit both structures of the module doc to ``target`` [N*m] (options: ``nuisance``) and
+    keep the one with the lower BIC."""
     rows = moving_rows(sig, fctx)
     need_rows(rows, "reversal_hysteresis", fctx.axis)
     d, s = reversal_distance(sig.pos_set_mm, sig.v_set)
@@ -76,13 +316,44 @@ def fit_reversal_hysteresis(sig: AxisSignals, target: FloatArray, fctx: FitConte
     if not np.any(np.isfinite(d[rows])):
         raise ValueError(f"axis {fctx.axis}: no direction reversal in the trace; "
                          "reversal_hysteresis needs moves in both directions")
-    grid = list(itertools.product(D0_GRID_MM, SHAPES))
     N = nuisance_from(fctx)
-    (d0, q), c, sse = grid_lstsq(grid, lambda g: column(d, s, g[0], g[1])[:, None], target, rows,
-                                 N)
-    d0, c, sse = grid_lstsq(refine_log(D0_GRID_MM, d0, 7),
-                            lambda g: column(d, s, g, q)[:, None], target, rows, N)
-    p = ReversalParams(float(c[0]), float(d0), float(q))
-    return Fitted(p, {"rms_before_nm": rms(target[rows]),
-                      "rms_after_nm": float(np.sqrt(sse / max(int(rows.sum()), 1))),
-                      "n_reversals": float(n_rev)}, notes)
+    n = int(rows.sum())
+    grid = list(itertools.product(D0_GRID_MM, SHAPES))
+    (d0, q), c, sse_t = grid_lstsq(grid, lambda g: column(d, s, g[0], g[1])[:, None], target,
+                                   rows, N)
+    d0, c, sse_t = grid_lstsq(refine_log(D0_GRID_MM, d0, 7),
+                              lambda g: column(d, s, g, q)[:, None], target, rows, N)
+    best = ReversalParams(float(c[0]), float(d0), float(q))
+    sse = sse_t
+    still = still_threshold_um(sig)
+    cl, D = _backlash_setup(sig, still)
+    report = {"n_reversals": float(n_rev)}
+    nk = len(IMPACT_KNOTS_MS)
+    G, k, d_c = gap_phase(sig, still)
+    K = math.ceil(IMPACT_KNOTS_MS[-1] * 1e-3 * sig.fs)
+    gap = lag_gap_um(sig, moving_rows(sig), k, K)
+    report["gap_um"] = gap
+    if not gap >= MIN_GAP_UM:
+        notes.append(f"no lost motion on {fctx.axis.upper()} in the position lag ({gap:.1f} um "
+                     f"< {MIN_GAP_UM:g} um): backlash structure not offered")
+    elif np.any(D[rows] != 0.0):
+        _, cb, sse_b = grid_lstsq([0], lambda g: D, target, rows, N)
+        if _bic(sse_b, n, 3 + nk) < _bic(sse_t, n, 3):
+            dc = d_c[np.isfinite(d_c) & (np.abs(sig.v_set) > 1e-9)]
+            best = ReversalParams(float(cb[0]), float(np.median(dc)) if dc.size else math.nan,
+                                  4.0, "backlash", still, IMPACT_KNOTS_MS,
+                                  tuple(float(x) for x in cb[3:3 + nk]), gap,
+                                  (float(cb[1]), float(cb[2])), cl)
+            sse = sse_b
+            m_imp = best.impact_impulse_nm_s_per_mm * 1e3 * sig.config.force_per_torque
+            report.update({"gap_um": gap, "gap_inertia_kgm2": float(cb[1]),
+                           "contact_travel_um": best.extent_mm * 1e3,
+                           "impact_mass_kg": m_imp,
+                           "gap_phase_samples": float(np.sum(G[rows] > 0))})
+            notes.append(f"backlash on {fctx.axis.upper()}: motor friction {cb[0]:.3g} N*m "
+                         f"exposed while the motor crosses the gap; lost motion from the "
+                         f"position lag {gap:.0f} um (motor-side feedback assumed); the catch "
+                         f"accelerates {m_imp:.0f} kg")
+    report.update({"rms_before_nm": rms(target[rows]),
+                   "rms_after_nm": float(np.sqrt(sse / max(n, 1)))})
+    return Fitted(best, report, notes)

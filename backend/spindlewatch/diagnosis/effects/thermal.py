@@ -8,7 +8,7 @@ the Coulomb (A [N*m]) and viscous (B [N*m per mm/s]) friction drifting from thei
 with time constant T [s] (first-order heating; seed 000 identifies friction once, so any warm-up
 after identification shows as this drift). A < 0: friction falls as the axis warms. Fit: linear in
 (A, B) for T on a log grid from 0.1 to 20 record lengths (shorter: a step, not a drift, and
-collinear with the Coulomb level; 24 points, ratio 1.26) refined between the best point's
+collinear with the Coulomb level; 14 points, ratio 1.5) refined between the best point's
 neighbours; the reported drift over the record is ``A phi(t_end)`` [N*m].
 
 The drift columns are fitted JOINTLY with the friction's own linear directions (constant, s(v),
@@ -82,12 +82,12 @@ def fit_thermal_drift(sig: AxisSignals, target: FloatArray, fctx: FitContext) ->
     eps = sign_speed_from_noise(sig)
     t0, t1 = float(sig.t[0]), float(sig.t[-1])
     length = max(t1 - t0, 1.0 / sig.fs)
-    grid = [float(x) * length for x in np.geomspace(0.1, 20.0, 24)]
+    grid = [float(x) * length for x in np.geomspace(0.1, 20.0, 14)]
     N = nuisance_from(fctx)
     if N is None:  # profile out the friction's linear directions (module doc)
         N = np.column_stack([np.ones(sig.n), direction_sign(sig.v_act, eps), sig.v_act])
     T, c, sse = grid_lstsq(grid, lambda g: design(sig, g, t0, eps), target, rows, N)
-    T, c, sse = grid_lstsq(refine_log(grid, T, 13), lambda g: design(sig, g, t0, eps), target,
+    T, c, sse = grid_lstsq(refine_log(grid, T, 9), lambda g: design(sig, g, t0, eps), target,
                            rows, N)
     p = ThermalDriftParams(float(c[0]), float(c[1]), float(T), t0, t1, eps)
     notes = []
