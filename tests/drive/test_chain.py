@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -11,9 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from spindlewatch.drive.estimate import (
+    LOOKAHEAD_SAMPLES,
     WARMUP_SAMPLES,
     direct_motor_force,
     estimate,
+    model_lookahead_samples,
     model_warmup_samples,
 )
 from spindlewatch.drive.identify import IdentificationError, identify
@@ -162,6 +165,14 @@ def _chunk_setup(synth: Any) -> Any:
                for a, ax in tr.axes.items()}
         big = Trace(time_s=np.arange(n * reps) / FS, axes=cat,
                     spindle_rpm=np.zeros(n * reps))
+        # the transfer stage in its time-aligned mode (reads 2 future samples), so the chunk
+        # property below also covers the lookahead part of the contract
+        eff = dict(model.axes["x"].effects)
+        tp = eff["transfer"]
+        # (the synthetic plant is rigid: the measured acceleration carries the whole inertia)
+        eff["transfer"] = replace(tp, taps_nm_per_mm_s2=(J * synth.CFG.motor_rad_per_mm,),
+                                  setpoint_share=0.0, lookahead_samples=2)
+        model = replace(model, axes={**model.axes, "x": replace(model.axes["x"], effects=eff)})
         whole = estimate(big, _machine(synth), model)
         _CHUNK_CACHE.update(m=model, big=big, whole=whole)
     return _CHUNK_CACHE["m"], _CHUNK_CACHE["big"], _CHUNK_CACHE["whole"]
@@ -174,11 +185,16 @@ def test_chunked_estimate_equals_whole_trace(synth: Any, start: float, length: f
     # the per-model warm-up (what the streaming service prepends), not the global bound
     w = model_warmup_samples(model, FS)
     assert w < WARMUP_SAMPLES(FS)
+    la = model_lookahead_samples(model)
+    assert la == LOOKAHEAD_SAMPLES(FS) == 2
     a = w + int(start * (big.n - w - 10))
     b = min(big.n, a + max(int(length * big.n), 5))
-    part = estimate(big.slice(a - w, b), _machine(synth), model)
+    # contract: estimate(slice(a - w, b + l)), first w and last l samples dropped (at the
+    # trace's end fewer than l exist: the whole trace sees the same end there)
+    e = min(big.n, b + la)
+    part = estimate(big.slice(a - w, e), _machine(synth), model)
     for ax in whole.force_n:
-        got = part.force_n[ax][w:]
+        got = part.force_n[ax][w:w + (b - a)]
         ref = whole.force_n[ax][a:b]
         scale = max(1.0, float(np.max(np.abs(whole.force_n[ax]))))
         # contract: equal to 1e-9 relative to the trace's force scale (here ~2 kN; the process
@@ -186,10 +202,26 @@ def test_chunked_estimate_equals_whole_trace(synth: Any, start: float, length: f
         assert np.max(np.abs(got - ref)) <= 1e-9 * scale
 
 
+def test_lookahead_is_needed(synth: Any) -> None:
+    """Without the 2 appended samples the last ones of a chunk differ: the lookahead is real."""
+    model, big, whole = _chunk_setup(synth)
+    w = model_warmup_samples(model, FS)
+    # a chunk ending where the axis accelerates hardest (beyond the warm-up of the first rep)
+    acc = np.abs(np.diff(big.axes["x"].pos_mm, 2))
+    b = 2 * w + 1 + int(np.argmax(acc[2 * w:]))
+    part = estimate(big.slice(b - 2 * w, b), _machine(synth), model)
+    d = np.abs(part.force_n["x"][-2:] - whole.force_n["x"][b - 2:b])
+    assert float(np.max(d)) > 1e-6
+
+
 def test_warmup_is_needed(synth: Any) -> None:
     """Without warm-up the chunk start differs: the property above is not vacuous."""
     model, big, whole = _chunk_setup(synth)
-    a = big.n // 2
+    # start 0.3 s into a rest of the second half: the standstill stage holds the torque it
+    # captured after the stop, which a chunk without warm-up has not seen
+    moving = np.abs(np.diff(big.axes["x"].pos_set_mm)) > 0
+    stops = np.flatnonzero(moving[:-1] & ~moving[1:])
+    a = int(stops[stops > big.n // 2][0]) + int(0.3 * FS)
     part = estimate(big.slice(a, big.n), _machine(synth), model)
     assert np.max(np.abs(part.force_n["x"] - whole.force_n["x"][a:])) > 1e-3
     assert math.isfinite(float(np.max(np.abs(part.force_n["x"]))))

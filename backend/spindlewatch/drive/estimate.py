@@ -16,9 +16,10 @@ others do not depend on it: exact), ``CROSS_AXIS_ITERATIONS`` times (Jacobi) whe
 (the error contracts by the friction coefficient mu per iteration: ~mu^3 after two). Models
 without such effects run one pass, unchanged.
 
-Chunkable: every effect is causal with bounded memory (<= WARMUP_S seconds), so
-``estimate(trace.slice(a - w, b))`` with the first ``w >= WARMUP_SAMPLES(fs)`` samples dropped
-equals the whole-trace result on [a, b) to rounding (tests/drive/test_chunking.py).
+Chunkable: every effect has bounded memory (<= WARMUP_S s) and reads at most 2 future samples, so
+``estimate(trace.slice(a - w, b + l))`` with the first ``w >= WARMUP_SAMPLES(fs)`` and the last
+``l >= LOOKAHEAD_SAMPLES(fs)`` (2) samples dropped equals the whole-trace result on [a, b) to
+rounding (tests/drive/test_chunking.py).
 
 Methods: "chain" (this module) and, from seed 001, "dolen" and "observer": those live in
 ``drive.dolen`` / ``drive.observer`` and expose ``estimate_force(trace, machine, model) ->
@@ -55,6 +56,28 @@ METHODS: dict[str, str] = {
 def WARMUP_SAMPLES(fs: float) -> int:
     """Samples to prepend to a chunk so its estimate equals the whole-trace one [-]."""
     return math.ceil(WARMUP_S * fs) + 4
+
+
+LOOKAHEAD = 2
+"""Most future samples any effect may read (the transfer stage's time-aligned acceleration)."""
+
+
+def LOOKAHEAD_SAMPLES(fs: float) -> int:
+    """Samples to append to a chunk [-]: ``estimate(trace.slice(a - w, b + l))`` with the first
+    ``w >= WARMUP_SAMPLES(fs)`` and the last ``l >= LOOKAHEAD_SAMPLES(fs)`` samples dropped equals
+    the whole-trace result on [a, b) to 1e-9 of the force scale. A fixed number of samples (2,
+    independent of fs); the last l samples of a whole trace get the causal acceleration (the
+    position continued by the quadratic through its last three samples; transfer.py)."""
+    return LOOKAHEAD
+
+
+def model_lookahead_samples(model: DriveModel) -> int:
+    """Future samples ``estimate`` reads with THIS model [-] (0 for a causal chain): the largest
+    ``lookahead_samples`` of its effects; no stage filters another's output non-causally, so
+    lookaheads do not add up (a cross-axis pass reads the other axes' forces at the same n)."""
+    la = [int(getattr(e, "lookahead_samples", 0)) for m in model.axes.values()
+          for e in m.effects.values()]
+    return max(la, default=0)
 
 
 @dataclass

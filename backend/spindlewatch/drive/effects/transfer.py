@@ -31,16 +31,38 @@ resonance only below about fs/2.5 = 100 Hz and only as far as the load-side posi
 content above Nyquist (tooth passing of fast cutters) is aliased in the torque samples and cannot be
 recovered by any inverse. The controller cascade is not modelled from its parameters: with the
 motion measured, Newton's law needs neither the gains nor order-reduced models of the loops.
+
+Time-aligned mode (``lookahead_samples = 2``). The causal second difference refers to t - T
+(58 deg at 400 Hz at 2.5 kHz) and the Butterworth adds its own lag, so a disturbance-driven
+motion is compensated late. With a LOOKAHEAD of l = 2 samples the acceleration at t_n itself is
+
+    a_al[n] = fs^2 sum_{k=-2}^{6} g_k x[n-k]                                    [mm/s^2]
+
+g (``aligned_accel_taps``) by least squares on the response -(w T)^2 over 0 <= f <= 0.168 fs
+plus a noise penalty 0.03 |g|^2 (the position quantisation is white; its noise gain is |g|),
+with sum g = 0, sum k g = 0, sum k^2 g = 2 exact (zero-phase second derivative at DC).
+At 2.5 kHz: gain 1.00/1.03/1.00/0.90 and phase +2/+6/+2/-4 deg at 40/160/320/400 Hz against the
+ideal -w^2, noise gain 0.56 (the plain second difference 2.45). Then
+
+    tau_t = J_al a_al - (1 - beta) tau_a,set                                    [N*m]
+
+J_al [N*m per mm/s^2] and beta by least squares on the air cut, the split kept by the same 5 %
+rule. The mode is chosen by identification only where it explains the air cut's moving samples
+>= 5 % better than the causal mode; it needs the next 2 samples (the chunking contract's
+LOOKAHEAD_SAMPLES in drive/estimate.py); beyond a trace's end the position is continued by the
+quadratic through its last three samples, so the last 2 samples get the causal acceleration.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import ClassVar
 
 import numpy as np
-from scipy.signal import butter, lfilter
+import numpy.typing as npt
+from scipy.signal import butter, filtfilt, lfilter
 
 from spindlewatch.drive.effects.base import (
     ChainContext,
@@ -53,6 +75,58 @@ from spindlewatch.drive.effects.base import (
 from spindlewatch.drive.signals import AxisSignals
 
 N_TAPS = 4
+LOOKAHEAD = 2
+"""Future samples the time-aligned mode reads [-] (estimate.LOOKAHEAD_SAMPLES bounds it)."""
+ALIGNED_PAST = 6
+ALIGNED_BAND = 0.168
+ALIGNED_NOISE_WEIGHT = 0.03
+
+
+@lru_cache(maxsize=4)
+def aligned_accel_taps(lookahead: int = LOOKAHEAD, past: int = ALIGNED_PAST,
+                       band: float = ALIGNED_BAND,
+                       noise_weight: float = ALIGNED_NOISE_WEIGHT) -> tuple[float, ...]:
+    """g_k, k = -lookahead..past, of a[n] = fs^2 sum g_k x[n-k] (module doc) [-].
+
+    Minimises mean over w in [0, 2 pi band] of |sum g_k e^{-j w k} + w^2|^2 + noise_weight |g|^2
+    subject to sum g = 0, sum k g = 0, sum k^2 g = 2 (KKT system; w = 2 pi f / fs)."""
+    ks = np.arange(-lookahead, past + 1, dtype=np.float64)
+    w = np.linspace(0.0, 2.0 * math.pi * band, 400)
+    e = np.exp(-1j * np.outer(w, ks))
+    m = np.vstack([e.real, e.imag])
+    y = np.concatenate([-(w ** 2), np.zeros_like(w)])
+    q = m.T @ m / w.size + noise_weight * np.eye(ks.size)
+    c = np.vstack([np.ones_like(ks), ks, ks ** 2])
+    kkt = np.block([[q, c.T], [c, np.zeros((3, 3))]])
+    sol = np.linalg.solve(kkt, np.concatenate([m.T @ y / w.size, [0.0, 0.0, 2.0]]))
+    return tuple(float(v) for v in sol[: ks.size])
+
+
+def _extrapolate(x: FloatArray, k: int) -> FloatArray:
+    """x beyond its last sample by the quadratic through the last three (Newton backward:
+    x[N-1+j] = x + j dx + j (j+1)/2 d2x), j = 1..k [unit of x]."""
+    j = np.arange(1, k + 1, dtype=np.float64)
+    if x.size < 3:
+        return np.full(k, x[-1])
+    d1 = x[-1] - x[-2]
+    d2 = x[-1] - 2.0 * x[-2] + x[-3]
+    return np.asarray(x[-1] + j * d1 + 0.5 * j * (j + 1.0) * d2, dtype=np.float64)
+
+
+def aligned_accel(x: FloatArray, fs: float, lookahead: int = LOOKAHEAD) -> FloatArray:
+    """a_al [unit of x per s^2] at each sample's own instant (module doc). Beyond the ends x is
+    continued by the quadratic through its first / last three samples: the FIR is exact for
+    quadratics, so the last ``lookahead`` samples get the plain second difference of the last
+    three (the causal acceleration, one sample late) instead of a spike, and likewise the
+    first ``ALIGNED_PAST`` samples (inside any warm-up)."""
+    g = np.asarray(aligned_accel_taps(lookahead), dtype=np.float64)
+    if x.size == 0:
+        return np.zeros(0)
+    x0 = x[0]
+    head = _extrapolate(x[: min(3, x.size)][::-1], ALIGNED_PAST)[::-1]
+    xp = np.concatenate([head, x, _extrapolate(x, lookahead)]) - x0
+    # y[n] = sum_i g[i] xp[n + len(g) - 1 - i], i = k + lookahead  ->  x[n - k]
+    return np.asarray(np.convolve(xp, g, mode="valid") * (fs * fs), dtype=np.float64)
 
 
 def _lagged(x: FloatArray, n_taps: int) -> FloatArray:
@@ -74,7 +148,9 @@ def lowpass(x: FloatArray, cutoff_hz: float, fs: float) -> FloatArray:
 class TransferParams:
     """taps_nm_per_mm_s2 : h_k [N*m per mm/s^2], k = 0..3; cutoff_hz : fc [Hz] (>= 6);
     setpoint_share : beta, the part of the inertia torque that follows the setpoint model
-    (the motor side, held by the speed loop) rather than the measured load motion [-]."""
+    (the motor side, held by the speed loop) rather than the measured load motion [-];
+    lookahead_samples : 0 the causal mode (H(z) on the backward second difference, LP_fc),
+    2 the time-aligned mode (taps[0] = J_al on ``aligned_accel``, no LP) [-]."""
 
     name: ClassVar[str] = "transfer"
     # Butterworth at fc >= 6 Hz: decay rate 0.707*2*pi*6 = 26.7 1/s -> 1e-12 within 1.1 s
@@ -83,10 +159,13 @@ class TransferParams:
     taps_nm_per_mm_s2: tuple[float, ...]
     cutoff_hz: float
     setpoint_share: float = 0.0
+    lookahead_samples: int = 0
 
     def measured_inertia_torque(self, sig: AxisSignals) -> FloatArray:
-        """H(z) a_act [N*m]."""
+        """H(z) a_act, or J_al a_al in the time-aligned mode [N*m]."""
         h = self.taps_nm_per_mm_s2
+        if self.lookahead_samples:
+            return h[0] * aligned_accel(sig.pos_mm, sig.fs, self.lookahead_samples)
         a = sig.a_act
         y = h[0] * a
         for k in range(1, len(h)):  # k-sample delayed copies, the first k padded with a[0]
@@ -101,6 +180,8 @@ class TransferParams:
         if ctx is not None and "inertia" in ctx.components:
             set_inertia = np.asarray(ctx.components["inertia"])
         corr = self.measured_inertia_torque(sig) + (self.setpoint_share - 1.0) * set_inertia
+        if self.lookahead_samples:
+            return corr
         return lowpass(corr, self.cutoff_hz, sig.fs)
 
     @property
@@ -162,12 +243,65 @@ def fit_transfer(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitt
     p = TransferParams(tuple(float(x) for x in h), float(chosen), beta)
     ctx = ChainContext(residual=target, components={"inertia": set_inertia})
     after = target - p.predict(sig, ctx)
-    q = {"inertia_kgm2": float(np.sum(h)) / sig.config.motor_rad_per_mm, "setpoint_share": beta,
-         "cutoff_hz": float(chosen), "torque_noise_nm": noise_tau,
+    pa = _fit_aligned(sig, y, set_inertia, moving, float(chosen))
+    if pa is not None:
+        after_a = target - pa.predict(sig, ctx)
+        # the time-aligned mode only where it explains the moving air cut clearly better, judged
+        # below 0.1 fs (zero phase) where the motion is: the white quantisation noise above it
+        # would favour the causal mode's low-pass whatever the timing
+        r_a, r_c = rms(_zp(after_a, sig.fs)[moving]), rms(_zp(after, sig.fs)[moving])
+        if r_a <= 0.95 * r_c:
+            notes.append(f"time-aligned acceleration on {axis} (lookahead {LOOKAHEAD} samples): "
+                         f"moving residual below 0.1 fs {r_a:.4g} N*m against {r_c:.4g} N*m "
+                         "causal")
+            p, after, beta = pa, after_a, pa.setpoint_share
+    q = {"inertia_kgm2": p.inertia_nm_per_mm_s2 / sig.config.motor_rad_per_mm,
+         "setpoint_share": beta, "cutoff_hz": float(chosen),
+         "lookahead_samples": float(p.lookahead_samples), "torque_noise_nm": noise_tau,
          "rms_before_nm": rms(target[moving]), "rms_after_nm": rms(after[moving]),
          "n_samples": float(moving.sum())}
-    if chosen < cands[0]:
+    if chosen < cands[0] and not p.lookahead_samples:
         notes.append(f"position noise on {axis}: measured-motion inverse regularised at "
                      f"{chosen:.0f} Hz (not {cands[0]:.0f} Hz); above it the setpoint inertia "
                      "model alone corrects acceleration")
     return Fitted(p, q, notes)
+
+
+def _zp(x: FloatArray, fs: float) -> FloatArray:
+    """4th-order Butterworth low-pass at 0.1 fs, forward-backward (zero phase) [unit of x]."""
+    b, a = butter(4, 0.1 * fs, fs=fs)
+    return np.asarray(filtfilt(b, a, x), dtype=np.float64)
+
+
+def _fit_aligned(sig: AxisSignals, y: FloatArray, set_inertia: FloatArray,
+                 moving: npt.NDArray[np.bool_], cutoff_hz: float) -> TransferParams | None:
+    """The time-aligned mode fitted like the causal one: y ~ beta tau_a,set + J_al a_al on the
+    moving samples, beta kept only if it lowers the SSE by >= 5 % (else 0); None when J_al <= 0.
+
+    All three signals are first low-passed zero-phase (4th-order Butterworth, forward-backward,
+    0.1 fs): the quantisation noise of a_al (white, rising with f^2) would otherwise bias the
+    fit towards the noise-free setpoint column (errors in variables: on a rigid axis, where
+    motor and load accelerate alike and beta must be 0, the raw fit split the inertia 57/43)."""
+    # the last LOOKAHEAD samples see the last position repeated (no future): not fitted
+    moving = moving.copy()
+    moving[max(moving.size - LOOKAHEAD, 0):] = False
+
+    def zp(x: FloatArray) -> FloatArray:
+        return _zp(x, sig.fs)[moving]
+
+    a = zp(aligned_accel(sig.pos_mm, sig.fs))
+    ym = zp(y)
+    si = zp(set_inertia)
+    j0 = float(lstsq(a[:, None], ym, ridge=1e-6)[0])
+    r0 = ym - j0 * a
+    beta, j = 0.0, j0
+    if np.any(set_inertia):
+        c = lstsq(np.column_stack([si, a]), ym, ridge=1e-6)
+        b = float(np.clip(c[0], 0.0, 1.0))
+        jb = float(lstsq(a[:, None], ym - b * si, ridge=1e-6)[0])
+        rb = ym - b * si - jb * a
+        if float(rb @ rb) <= 0.95 * float(r0 @ r0):
+            beta, j = b, jb
+    if j <= 0:
+        return None
+    return TransferParams((j,), cutoff_hz, beta, LOOKAHEAD)
