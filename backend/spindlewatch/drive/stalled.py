@@ -172,91 +172,96 @@ def reconstruct(known_force_n: FloatArray, *, known_axis: str, stalled_q: BoolAr
     return StalledResult(force, window, scale)
 
 
-@numba.njit(cache=True, nogil=True)
-def _seg_trailing_mean(x: FloatArray, seg: IntArray, m: int, out: FloatArray,
-                       cs: FloatArray) -> FloatArray:
-    """:func:`trailing_mean` restarted at every run start ``seg`` (sorted, seg[0] = 0): the
-    same running sum and the same operations as per-run np.cumsum, bit for bit (out and the
-    scratch cs allocated by numpy)."""
-    n = x.shape[0]
-    r = 0
-    acc = 0.0
-    a = 0
-    for i in range(n):
-        if r < seg.shape[0] and i == seg[r]:
-            a = i
-            acc = 0.0
-            r += 1
-        acc += x[i]
-        cs[i] = acc
-        k = i - a
-        if k >= m:
-            out[i] = (acc - cs[i - m]) / m
-        else:
-            out[i] = acc / (k + 1)
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _seg_forgetting(x: FloatArray, seg: IntArray, lam: float, y: FloatArray) -> FloatArray:
-    """EW_lambda(x) = lfilter([1 - lam], [1, -lam], x) restarted from zero state at every run
-    start ``seg`` (the operations of scipy's direct form II transposed, bit for bit)."""
-    n = x.shape[0]
-    b0 = 1.0 - lam
-    r = 0
-    z = 0.0
-    for i in range(n):
-        if r < seg.shape[0] and i == seg[r]:
-            z = 0.0
-            r += 1
-        yi = x[i] * b0 + z
-        y[i] = yi
-        z = lam * yi
-    return y
-
-
 def _run(fp: FloatArray, fq: FloatArray, known_axis: str, breakaway_n: float, rev: FloatArray,
          vx: FloatArray, vy: FloatArray, fs: float, m: int,
          o: StalledAxisOptions, seg: IntArray | None = None
          ) -> tuple[FloatArray, BoolArray, FloatArray]:
     """Runs of the stall condition, concatenated, starting at ``seg`` (default: one run):
-    (force, window, s), module doc."""
+    (force, window, s), module doc; one compiled pass (:func:`_runs_kernel`)."""
     n = fp.shape[0]
     seg = np.zeros(1, np.int64) if seg is None else np.asarray(seg, np.int64)
-    scratch = np.empty(n)
-
-    def tmean(x: FloatArray) -> FloatArray:
-        return _seg_trailing_mean(np.ascontiguousarray(x, np.float64), seg, m, np.empty(n),
-                                  scratch)
-
-    def forget(x: FloatArray) -> FloatArray:
-        return _seg_forgetting(x, seg, lam, np.empty(n))
-
-    lam = math.exp(-1.0 / (o.memory_s * fs))
-    fpm = tmean(fp)
-    age = np.arange(n) - np.repeat(seg, np.diff(np.append(seg, n)))
-    window = (age >= m - 1) & (np.abs(fpm) > o.min_force_n)
-    h = np.hypot(vx, vy)
-    c = h / (o.geometry.teeth * np.maximum(rev, 1e-12))
-    # feed direction alpha = atan2(vy, vx): cos alpha = vx / h, sin alpha = vy / h (1, 0 at rest)
-    ca = np.divide(vx, h, out=np.ones_like(h), where=h > 0)
-    sa = np.divide(vy, h, out=np.zeros_like(h), where=h > 0)
     mx, my = (np.asarray(v) for v in feed_frame_means(o.geometry))
     w0 = np.asarray(o.prior, np.float64)
     # feed-frame means times W0: cutting part scales with c, edge part does not
-    fx = c * (mx[0] * w0[0] + mx[1] * w0[1]) + (mx[2] * w0[2] + mx[3] * w0[3])
-    fy = c * (my[0] * w0[0] + my[1] * w0[1]) + (my[2] * w0[2] + my[3] * w0[3])
-    gx, gy = fx * ca - fy * sa, fx * sa + fy * ca
-    own, other = (gx, gy) if known_axis == "x" else (gy, gx)
-    b = tmean(own)
-    wf = window.astype(np.float64)
-    ew_bb = forget(wf * b * b)
-    ew_bf = forget(wf * b * fpm)
-    i_d = ew_bb / o.force_sigma_n ** 2
+    kx = (float(mx[0] * w0[0] + mx[1] * w0[1]), float(mx[2] * w0[2] + mx[3] * w0[3]))
+    ky = (float(my[0] * w0[0] + my[1] * w0[1]), float(my[2] * w0[2] + my[3] * w0[3]))
     i_p = 0.0 if math.isinf(o.prior_sigma) else 1.0 / o.prior_sigma ** 2
-    q = np.divide(ew_bf, ew_bb, out=np.ones_like(ew_bb), where=ew_bb > 0)
-    s = np.divide(i_d * q + i_p, i_d + i_p, out=np.ones_like(q), where=(i_d + i_p) > 0)
-    mean_q = s * other
-    fq_m = tmean(fq)
-    pred = np.clip(mean_q, fq_m - breakaway_n, fq_m + breakaway_n) + (fq - fq_m)
-    return np.where(window, pred, 0.0), window, np.asarray(s, np.float64)
+    force, s = np.empty(n), np.empty(n)
+    window = np.empty(n, np.bool_)
+    _runs_kernel(*(np.ascontiguousarray(x, np.float64) for x in (fp, fq, rev, vx, vy)), seg, m,
+                 float(o.geometry.teeth), kx[0], kx[1], ky[0], ky[1], known_axis == "x",
+                 math.exp(-1.0 / (o.memory_s * fs)), float(o.force_sigma_n ** 2), i_p,
+                 float(breakaway_n), float(o.min_force_n), force, window, s,
+                 np.empty(n), np.empty(n), np.empty(n))
+    return force, window, s
+
+
+@numba.njit(cache=True, nogil=True)
+def _runs_kernel(fp: FloatArray, fq: FloatArray, rev: FloatArray, vx: FloatArray,
+                 vy: FloatArray, seg: IntArray, m: int, teeth: float, kx1: float, kx2: float,
+                 ky1: float, ky2: float, known_x: bool, lam: float, sig2: float, i_p: float,
+                 fb: float, min_force: float, force: FloatArray, window: BoolArray,
+                 scale: FloatArray, cs_p: FloatArray, cs_b: FloatArray, cs_q: FloatArray
+                 ) -> None:
+    """Per sample of the concatenated runs (restarting every running sum and the forgetting
+    at each run start seg[r]), module doc::
+
+        F_p,m, B, F_q,m  trailing means over m samples (expanding before m)
+        window = age >= m - 1 and |F_p,m| > F_min
+        c = |v| / (z max(rev, 1e-12)),  (cos, sin) alpha = (vx, vy) / |v|  ((1, 0) at rest)
+        g = R(alpha) (c k1 + k2),  B = trailing mean of the running axis' component
+        EW(x)[n] = (1 - lam) x[n] + lam EW[n-1]   of window B^2 and window B F_p,m
+        s = (I_d q + I_p) / (I_d + I_p),  q = EW(B F) / EW(B^2),  I_d = EW(B^2) / sigma_F^2
+        F_q = clip(s g_q, F_q,m - F_B, F_q,m + F_B) + (F_q - F_q,m)   (0 outside the window)
+
+    The operations and their order are those of the array formulation (tests/drive/
+    test_fast_paths.py compares against it); the outputs are allocated by numpy."""
+    n = fp.shape[0]
+    b0 = 1.0 - lam
+    r = 0
+    a = 0
+    acc_p = acc_b = acc_q = 0.0
+    z_bb = z_bf = 0.0
+    for i in range(n):
+        if r < seg.shape[0] and i == seg[r]:
+            a = i
+            acc_p = acc_b = acc_q = 0.0
+            z_bb = z_bf = 0.0
+            r += 1
+        k = i - a
+        acc_p += fp[i]
+        cs_p[i] = acc_p
+        fpm = (acc_p - cs_p[i - m]) / m if k >= m else acc_p / (k + 1)
+        win = k >= m - 1 and abs(fpm) > min_force
+        h = math.hypot(vx[i], vy[i])
+        c = h / (teeth * max(rev[i], 1e-12))
+        if h > 0:
+            ca = vx[i] / h
+            sa = vy[i] / h
+        else:
+            ca = 1.0
+            sa = 0.0
+        fx = c * kx1 + kx2
+        fy = c * ky1 + ky2
+        gx = fx * ca - fy * sa
+        gy = fx * sa + fy * ca
+        own = gx if known_x else gy
+        other = gy if known_x else gx
+        acc_b += own
+        cs_b[i] = acc_b
+        b = (acc_b - cs_b[i - m]) / m if k >= m else acc_b / (k + 1)
+        wf = 1.0 if win else 0.0
+        ew_bb = ((wf * b) * b) * b0 + z_bb
+        z_bb = lam * ew_bb
+        ew_bf = ((wf * b) * fpm) * b0 + z_bf
+        z_bf = lam * ew_bf
+        i_d = ew_bb / sig2
+        q = ew_bf / ew_bb if ew_bb > 0 else 1.0
+        s = (i_d * q + i_p) / (i_d + i_p) if (i_d + i_p) > 0 else 1.0
+        acc_q += fq[i]
+        cs_q[i] = acc_q
+        fqm = (acc_q - cs_q[i - m]) / m if k >= m else acc_q / (k + 1)
+        pred = min(max(s * other, fqm - fb), fqm + fb) + (fq[i] - fqm)
+        force[i] = pred if win else 0.0
+        window[i] = win
+        scale[i] = s
