@@ -11,8 +11,9 @@
    dD = revs / L10 with L10 = (C/P)^3 * 1e6 rev (ISO 281 eq. 1, Palmgren-Miner).
 
 The first ``warmup_samples`` samples are computed (the estimator's filters settle on them) and then
-dropped from every output, so a segment cut from a stream with that much overlap gives the same
-numbers as the whole trace (``drive.estimate`` contract, chunkable to 1e-9).
+dropped from every output, and so are the last ``lookahead_samples`` (read only by the estimate of
+the samples before them), so a segment cut from a stream with that much overlap on both sides
+gives the same numbers as the whole trace (``drive.estimate`` contract, chunkable to 1e-9).
 
 Per 1 s bucket (bucket key = floor(time_s) in the trace's own time base) the result carries sums,
 sums of squares, minima and maxima of Fr, Fa, P plus revolutions and damage, per bearing: sums (not
@@ -122,7 +123,7 @@ def bucket_aggregates(time_s: FloatArray, loads: Mapping[str, FloatArray], revs:
 
 
 def run_pipeline(trace: Trace, machine: MachineDescription, drive_model: Any, *,
-                 warmup_samples: int = 0) -> PipelineResult:
+                 warmup_samples: int = 0, lookahead_samples: int = 0) -> PipelineResult:
     """Forces, bearing loads, damage and 1 s aggregates of ``trace``.
 
     trace : a process trace at the machine's sample rate; ``tool_length_mm`` used per sample
@@ -130,6 +131,8 @@ def run_pipeline(trace: Trace, machine: MachineDescription, drive_model: Any, *,
     machine : the machine description (axes, spindle section)
     drive_model : ``drive.model.DriveModel`` identified for this machine
     warmup_samples : leading samples used only to settle the estimator, then dropped
+    lookahead_samples : trailing samples only read by the estimate of the samples before them
+        (``drive.estimate.model_lookahead_samples``), then dropped
     """
     from spindlewatch.drive.estimate import estimate
 
@@ -138,15 +141,16 @@ def run_pipeline(trace: Trace, machine: MachineDescription, drive_model: Any, *,
                          "(column or upload parameter); bearing loads depend on it")
     est = estimate(trace, machine, drive_model)
     k = int(warmup_samples)
-    time_s = np.asarray(est.time_s, dtype=np.float64)[k:]
-    force = {a: np.asarray(f, dtype=np.float64)[k:] for a, f in est.force_n.items()}
+    e = trace.n - int(lookahead_samples)
+    time_s = np.asarray(est.time_s, dtype=np.float64)[k:e]
+    force = {a: np.asarray(f, dtype=np.float64)[k:e] for a, f in est.force_n.items()}
     n = time_s.shape[0]
     f3 = np.zeros((n, 3))
     for j, a in enumerate(("x", "y", "z")):
         if a in force:
             f3[:, j] = force[a]
-    tool = np.asarray(trace.tool_length_mm, dtype=np.float64)[k:]
-    rpm = np.asarray(trace.spindle_rpm, dtype=np.float64)[k:]
+    tool = np.asarray(trace.tool_length_mm, dtype=np.float64)[k:e]
+    rpm = np.asarray(trace.spindle_rpm, dtype=np.float64)[k:e]
     names, fr, fa, p, revs, dmg = _bearing_life(machine, f3, tool, rpm, trace.fs)
     buckets = bucket_aggregates(time_s, {"fr": fr, "fa": fa, "p": p}, revs, dmg)
     return PipelineResult(time_s, force, names, fr, fa, p, revs, dmg, buckets)

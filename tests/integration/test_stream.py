@@ -89,12 +89,15 @@ def test_dropped_stream_resumes_without_loss_or_duplicate(
         ws.send_json({"type": "chunk", "seq": last, "columns": names,
                       "rows": data[cuts[last]:cuts[last + 1]].tolist()})
         dup = ws.receive_json()
-        assert dup["status"] == "duplicate" and dup["last_seq"] == last
-        gap = {"type": "chunk", "seq": last + 5, "columns": names,
-               "rows": data[cuts[last + 5]:cuts[last + 6]].tolist()}
+        # the dropped connection's chunk may still be committed after the hello (its
+        # coroutine awaits the group commit): last_seq is then `half`, never anything else
+        assert dup["status"] == "duplicate" and dup["last_seq"] in (last, half)
+        gap = {"type": "chunk", "seq": half + 5, "columns": names,
+               "rows": data[cuts[half + 5]:cuts[half + 6]].tolist()}
         ws.send_json(gap)
         err = ws.receive_json()
-        assert err["status"] == "gap" and err["errors"][0]["fix"] == f"resend from seq {last + 1}"
+        assert err["status"] == "gap" and err["last_seq"] in (last, half)
+        assert err["errors"][0]["fix"] == f"resend from seq {err['last_seq'] + 1}"
         send_all(ws, names, data, cuts[last + 1:], last + 1)
         ws.send_json({"type": "end"})
         assert ws.receive_json()["type"] == "ended"
@@ -110,13 +113,16 @@ def test_dropped_stream_resumes_without_loss_or_duplicate(
         from sqlalchemy import func, select
 
         from spindlewatch.store.models import DamageLedger, TraceRow
+        from spindlewatch.traces.io import read_trace
 
         for mid in (ma, mb):
-            segs = s.scalars(select(TraceRow.segment_index).where(
+            rows = s.scalars(select(TraceRow).where(
                 TraceRow.machine_id == mid, TraceRow.source == "stream")).all()
-            assert sorted(segs) == [0, 1, 2]
-            kept = s.scalar(select(func.sum(TraceRow.n_samples - TraceRow.warmup_samples))
-                            .where(TraceRow.machine_id == mid))
+            assert sorted(r.segment_index for r in rows) == [0, 1, 2]
+            # every sample once, besides the overlaps: the warm-up before, the look-ahead after
+            ahead = [int(read_trace(svc.state.blobs.local_path(r.blob_key)).meta
+                         ["lookahead_samples"]) for r in rows]
+            kept = sum(r.n_samples - r.warmup_samples for r in rows) - sum(ahead)
             assert kept == n
             assert s.scalar(select(func.count()).select_from(DamageLedger).where(
                 DamageLedger.machine_id == mid)) == 3 * len(ref)
@@ -197,6 +203,7 @@ def test_recut_adds_nothing_and_background_runs_below_the_api_priority(
     from spindlewatch.api.services.streams import cut_stream
     from spindlewatch.drive.estimate import WARMUP_SAMPLES
     from spindlewatch.jobs.runner import BACKGROUND_NICE
+    from spindlewatch.store.db import sqlite_synchronous
     from spindlewatch.store.models import StreamChunk, TraceRow
 
     names, data = rows_of(local["trace"])
@@ -228,6 +235,11 @@ def test_recut_adds_nothing_and_background_runs_below_the_api_priority(
         # the cutting process runs at the background niceness, not at the API's
         pid = next(iter(streams._cut_pool()._processes))
         assert os.getpriority(os.PRIO_PROCESS, pid) == BACKGROUND_NICE
+        if svc.state.db.url.startswith("sqlite"):  # and commits without fsync: NORMAL (1);
+            # the API, whose commits acknowledge chunks and uploads, stays FULL (2)
+            assert streams._cut_pool().submit(sqlite_synchronous, svc.state.db.url
+                                              ).result() == 1
+            assert sqlite_synchronous(svc.state.db.url) == 2
         send_all(ws, names, data, [*range(n_two, n, 500), n], len(range(0, n_two, 500)))
         ws.send_json({"type": "end"})
         ended = ws.receive_json()
@@ -240,3 +252,175 @@ def test_recut_adds_nothing_and_background_runs_below_the_api_priority(
     got = damage(svc, mid)
     for b, ref in local["res"].damage_total.items():  # same tolerance reason as above
         assert got[b] == pytest.approx(ref, rel=1e-9)
+
+
+def test_fractional_start_time_is_kept_exactly(svc: RunningService, sim_files: dict[str, Path],
+                                               local: dict[str, Any]) -> None:
+    """A start time with a fraction of a second is stored exactly (it was rounded to the
+    second, shifting every sample by up to 0.5 s): the 1 s histories are the whole-trace
+    pipeline bucketed at floor(T0 + 0.37 + t), and segments are cut at whole epoch seconds, so
+    no bucket holds rows of two segments."""
+    from sqlalchemy import func, select
+
+    from spindlewatch.pipeline import bucket_aggregates
+    from spindlewatch.store.models import BearingAgg, TraceRow
+
+    names, data = rows_of(local["trace"])
+    n = data.shape[0]
+    t0 = T0 + 0.37
+    mid = machine_with_model(svc, "stream-frac", sim_files, local)
+    with svc.client.websocket_connect(
+            f"/api/v1/machines/{mid}/stream?stream_id=frac&start_time={t0!r}") as ws:
+        ws.receive_json()
+        send_all(ws, names, data, [*range(0, n, 97), n], 0)
+        ws.send_json({"type": "end"})
+        assert ws.receive_json()["type"] == "ended"
+    wait_idle(svc)
+    with svc.state.db.session() as s:
+        starts = set(s.scalars(select(TraceRow.t_start).where(TraceRow.stream_id == "frac")))
+        shared = s.scalar(select(func.count()).select_from(
+            select(BearingAgg.bucket_t).where(BearingAgg.machine_id == mid,
+                                              BearingAgg.level_s == 1)
+            .group_by(BearingAgg.bearing, BearingAgg.bucket_t)
+            .having(func.count(func.distinct(BearingAgg.trace_id)) > 1).subquery()))
+    assert starts == {t0}  # exactly as given (the float of the query parameter)
+    assert shared == 0
+    res = local["res"]
+    whole = np.floor(t0)
+    b = bucket_aggregates(res.time_s + (t0 - whole), {"fr": res.fr_n, "fa": res.fa_n,
+                                                      "p": res.p_n}, res.revs, res.damage)
+    for i, name in enumerate(res.bearing_names):
+        h = svc.client.get(f"/api/v1/machines/{mid}/bearings/{name}/history",
+                           params={"quantity": "p", "max_points": 1000}).json()
+        assert h["level_s"] == 1
+        s_ = h["series"]
+        assert np.array_equal(np.asarray(s_["t"]), whole + b.bucket_s)
+        # segments with warm-up vs one whole-trace run: float rounding only (as above)
+        ref = b.stats["p_sum"][:, i] / b.n
+        assert np.allclose(s_["mean"], ref, rtol=1e-9, atol=1e-9 * float(np.abs(ref).max()))
+        assert np.array_equal(np.asarray(s_["n"]), b.n)
+    got = damage(svc, mid)
+    for bname, dref in res.damage_total.items():
+        assert got[bname] == pytest.approx(dref, rel=1e-9)
+
+
+def test_chunks_waiting_for_a_commit_hold_no_server_thread(
+        svc: RunningService, sim_files: dict[str, Path], local: dict[str, Any]) -> None:
+    """With the database write lock held elsewhere (a slow commit), 48 collectors' chunks wait
+    for the group commit: the server still answers a request that needs its thread pool
+    (/health runs there; 40 threads), and every chunk is acknowledged once the lock is free.
+    Before, each waiting chunk blocked a pool thread, so the pool ran dry and acks (and every
+    other request) queued for threads: the p99 tail of the 200-collector benchmark."""
+    import asyncio
+    import socket
+    import sqlite3
+    import time
+
+    import httpx
+    import websockets
+    from sqlalchemy import text
+
+    from spindlewatch.api.cli import _server
+
+    names, data = rows_of(local["trace"])
+    mid = machine_with_model(svc, "stream-threads", sim_files, local)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    server, thread = _server(svc.state, "127.0.0.1", port)
+    n_col = 48
+    hdr = {"Authorization": f"Bearer {svc.admin_key}"}
+    url_ = f"ws://127.0.0.1:{port}/api/v1/machines/{mid}/stream?start_time={T0}&stream_id="
+    db_url = svc.state.db.url
+
+    def hold_lock() -> Any:  # another writer in the middle of a transaction
+        if db_url.startswith("sqlite"):
+            con = sqlite3.connect(db_url.split("///", 1)[1], timeout=30, isolation_level=None)
+            con.execute("BEGIN IMMEDIATE")
+            return con
+        conn = svc.state.db.engine.connect()
+        conn.execute(text("SELECT id FROM streams WHERE id LIKE 'th-%' FOR UPDATE"))
+        return conn
+
+    async def run() -> tuple[float, list[dict[str, Any]]]:
+        wss = [await websockets.connect(url_ + f"th-{i}", additional_headers=hdr)
+               for i in range(n_col)]
+        for ws in wss:
+            assert json.loads(await ws.recv())["type"] == "hello"
+        lock = hold_lock()
+        try:
+            for ws in wss:
+                await ws.send(binary_chunk(0, names, data[:250]))
+            await asyncio.sleep(1.0)  # every chunk is at the server, waiting for the commit
+            async with httpx.AsyncClient(timeout=20.0) as hc:
+                q0 = time.perf_counter()
+                r = await hc.get(f"http://127.0.0.1:{port}/api/v1/health")
+                health_s = time.perf_counter() - q0
+            assert r.status_code == 200
+        finally:
+            lock.rollback()
+            lock.close()
+        acks = [json.loads(await asyncio.wait_for(ws.recv(), 30)) for ws in wss]
+        for ws in wss:
+            await ws.close()
+        return health_s, acks
+
+    try:
+        health_s, acks = asyncio.run(run())
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+    # the lock is released only after /health answered: 20 s (its timeout) if threads ran out;
+    # 5 s leaves room for a loaded machine
+    assert health_s < 5.0, health_s
+    assert [a["status"] for a in acks] == ["ack"] * n_col
+
+
+def test_segment_waits_for_the_lookahead_samples(svc: RunningService, sim_files: dict[str, Path],
+                                                 local: dict[str, Any]) -> None:
+    """The estimate at a segment's last samples reads l = model_lookahead_samples later ones
+    (time-aligned differences): the segment is cut only when they have arrived, stores them
+    after its end (dropped by the pipeline) and the warm-up of ITS model before its start."""
+    from sqlalchemy import select
+
+    from spindlewatch.drive.estimate import model_lookahead_samples, model_warmup_samples
+    from spindlewatch.store.models import TraceRow
+    from spindlewatch.traces.io import read_trace
+
+    names, data = rows_of(local["trace"])
+    n = data.shape[0]
+    look = model_lookahead_samples(local["model"])
+    warm = model_warmup_samples(local["model"], local["fs"])
+    assert look >= 1  # the example model reads ahead (transfer stage), else nothing to test
+    i_b = int(np.searchsorted(data[:, 0], 10.0))  # first sample of segment 1
+    mid = machine_with_model(svc, "stream-ahead", sim_files, local)
+    streams = svc.client.app.state.streams  # type: ignore[attr-defined]
+
+    def segments() -> list[TraceRow]:
+        streams.flush()
+        with svc.state.db.session() as s:
+            return list(s.scalars(select(TraceRow).where(TraceRow.stream_id == "ahead")
+                                  .order_by(TraceRow.segment_index)))
+
+    with svc.client.websocket_connect(url(mid, "ahead")) as ws:
+        ws.receive_json()
+        send_all(ws, names, data, [0, 1000, 2000, i_b + look - 1], 0)
+        assert segments() == []  # one look-ahead sample short
+        send_all(ws, names, data, [i_b + look - 1, i_b + look, 2 * i_b + look - 1], 3)
+        got = segments()
+        assert [r.segment_index for r in got] == [0]
+        seg0 = read_trace(svc.state.blobs.local_path(got[0].blob_key))
+        assert got[0].warmup_samples == 0 and seg0.meta["lookahead_samples"] == look
+        assert np.array_equal(seg0.time_s, data[:i_b + look, 0])
+        send_all(ws, names, data, [2 * i_b + look - 1, n], 5)
+        ws.send_json({"type": "end"})
+        assert ws.receive_json()["type"] == "ended"
+    wait_idle(svc)
+    got = segments()
+    seg1 = read_trace(svc.state.blobs.local_path(got[1].blob_key))
+    assert got[1].warmup_samples == min(warm, i_b)  # the model's, not the 60 s bound
+    assert seg1.meta["lookahead_samples"] == look
+    last = read_trace(svc.state.blobs.local_path(got[-1].blob_key))
+    assert last.meta["lookahead_samples"] == 0  # the stream's end is the whole trace's end
+    for b, ref in damage(svc, mid).items():  # same tolerance reason as above
+        assert ref == pytest.approx(local["res"].damage_total[b], rel=1e-9)

@@ -23,7 +23,7 @@ from typing import Any
 from spindlewatch.jobs.tasks import execute_job
 from spindlewatch.settings import Settings
 from spindlewatch.store import repos
-from spindlewatch.store.db import Database
+from spindlewatch.store.db import Database, background_durability
 from spindlewatch.store.models import Job
 
 log = logging.getLogger("spindlewatch.jobs")
@@ -44,9 +44,11 @@ def lower_priority(nice: int) -> None:
 
 def run_job(job_id: int, db_url: str, blob_root: str, nice: int = 0) -> str:
     """``tasks.execute_job`` in a Dask worker; ``nice`` > 0 first lowers that worker process's
-    CPU priority (local worker processes only, never the API's own process)."""
-    if nice > 0:
+    CPU priority and its SQLite commits to ``synchronous=NORMAL`` (``store.db.
+    background_durability``; local worker processes only, never the API's own process)."""
+    if nice > 0:  # a local worker process: background CPU and background durability
         lower_priority(nice)
+        background_durability()
     return execute_job(job_id, db_url, blob_root)
 
 

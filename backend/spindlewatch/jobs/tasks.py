@@ -150,7 +150,8 @@ def _process(db: Database, blobs: LocalBlobStore, job_id: int) -> None:
     trace = load_trace(blobs, trace_row)
     _progress(db, job_id, 0.3)
     res = run_pipeline(trace, machine, DriveModel.from_json(model_json),
-                       warmup_samples=trace_row.warmup_samples)
+                       warmup_samples=trace_row.warmup_samples,  # stream segments: overlap
+                       lookahead_samples=int(trace.meta.get("lookahead_samples", 0)))
     _progress(db, job_id, 0.8)
     key = f"results/{trace_row.machine_id}/{trace_row.id}-v{version}.parquet"
     blobs.put_bytes(key, results_parquet(res))

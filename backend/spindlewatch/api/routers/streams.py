@@ -35,12 +35,17 @@ def stream_service(ws: WebSocket) -> StreamService:
     return svc
 
 
+Chunk = tuple[int, list[str], Any]  # seq, columns, rows (lists of numbers or an (n, c) array)
+
+
 @router.websocket("/machines/{machine_id}/stream")
 async def stream(ws: WebSocket, machine_id: IdPath,
                  stream_id: Annotated[str, Query(pattern=r"^[A-Za-z0-9_.-]{1,100}$")],
                  torque_signal: TorqueSignal = "actual", position_side: PositionSide = "load",
                  tool_length_mm: Annotated[float | None, Query(ge=0, le=1000)] = None,
                  start_time: Annotated[float | None, Query(ge=0, le=1e11)] = None) -> None:
+    """The acknowledgement path holds no thread while a chunk waits for its group commit (the
+    coroutine awaits the writer); only JSON text frames are parsed in the thread pool."""
     await ws.accept()
     svc = stream_service(ws)
     opts = StreamOptions(torque_signal, position_side, tool_length_mm, start_time)
@@ -57,11 +62,18 @@ async def stream(ws: WebSocket, machine_id: IdPath,
             msg = await ws.receive()
             if msg.get("type") == "websocket.disconnect":
                 return
+            parsed: Chunk | str | dict[str, Any]
             if msg.get("bytes") is not None:
-                reply = await run_in_threadpool(handle_binary, svc, stream_id, msg["bytes"])
+                parsed = parse_binary(msg["bytes"])  # a small JSON header: cheap on the loop
             else:
-                reply = await run_in_threadpool(handle_message, svc, stream_id,
-                                                msg.get("text") or "")
+                parsed = await run_in_threadpool(parse_message, msg.get("text") or "")
+            if isinstance(parsed, dict):
+                reply = parsed
+            elif isinstance(parsed, str):  # "end"
+                r = await svc.end_async(stream_id)
+                reply = {"type": "ended", "last_seq": r.last_seq, "segments": r.segments}
+            else:
+                reply = (await svc.append_async(stream_id, *parsed)).message()
             await ws.send_json(reply)
             if reply.get("type") == "ended":
                 await ws.close()
@@ -70,9 +82,10 @@ async def stream(ws: WebSocket, machine_id: IdPath,
         return
 
 
-def handle_binary(svc: StreamService, stream_id: str, frame: bytes) -> dict[str, Any]:
+def parse_binary(frame: bytes) -> Chunk | dict[str, Any]:
     """A binary chunk: uint32 LE header length, the JSON header ``{"seq", "columns"}``, then
-    the rows as float64 little-endian, row-major (n x len(columns)); no JSON number parsing."""
+    the rows as float64 little-endian, row-major (n x len(columns)); no JSON number parsing.
+    Returns the chunk, or the error reply."""
     bad = {"type": "error", "status": "invalid", "errors": [
         {"field": "frame", "message": "not a binary chunk (uint32 header length, JSON header, "
          "float64 rows)", "fix": "see docs/service.md, streaming"}]}
@@ -91,12 +104,11 @@ def handle_binary(svc: StreamService, stream_id: str, frame: bytes) -> dict[str,
             not all(isinstance(c, str) for c in columns) or \
             len(body) % (8 * len(columns)) != 0:
         return bad
-    rows = np.frombuffer(body, dtype="<f8").reshape(-1, len(columns))
-    return svc.append(stream_id, seq, columns, rows).message()
+    return seq, columns, np.frombuffer(body, dtype="<f8").reshape(-1, len(columns))
 
 
-def handle_message(svc: StreamService, stream_id: str, text: str) -> dict[str, Any]:
-    """One client frame -> the reply (shared with the MQTT bridge)."""
+def parse_message(text: str) -> Chunk | str | dict[str, Any]:
+    """One JSON text frame: a chunk, ``"end"``, or the reply (pong, or the error)."""
     try:
         msg = json.loads(text)
     except ValueError:
@@ -107,8 +119,7 @@ def handle_message(svc: StreamService, stream_id: str, text: str) -> dict[str, A
             {"field": "frame", "message": "not an object", "fix": "send a JSON object"}]}
     kind = msg.get("type", "chunk")
     if kind == "end":
-        r = svc.end(stream_id)
-        return {"type": "ended", "last_seq": r.last_seq, "segments": r.segments}
+        return "end"
     if kind == "ping":
         return {"type": "pong"}
     seq, columns, rows = msg.get("seq"), msg.get("columns"), msg.get("rows")
@@ -118,4 +129,23 @@ def handle_message(svc: StreamService, stream_id: str, text: str) -> dict[str, A
         return {"type": "error", "status": "invalid", "seq": seq, "errors": [
             {"field": "frame", "message": "a chunk needs seq (int >= 0), columns (list of "
              "names) and rows (list of lists)", "fix": "see docs/service.md, streaming"}]}
-    return svc.append(stream_id, seq, columns, rows).message()
+    return seq, columns, rows
+
+
+def handle_binary(svc: StreamService, stream_id: str, frame: bytes) -> dict[str, Any]:
+    """One binary frame -> the reply, blocking (for callers on a thread)."""
+    parsed = parse_binary(frame)
+    if isinstance(parsed, dict):
+        return parsed
+    return svc.append(stream_id, *parsed).message()
+
+
+def handle_message(svc: StreamService, stream_id: str, text: str) -> dict[str, Any]:
+    """One JSON text frame -> the reply, blocking (the MQTT bridge, on a thread)."""
+    parsed = parse_message(text)
+    if isinstance(parsed, dict):
+        return parsed
+    if isinstance(parsed, str):  # "end"
+        r = svc.end(stream_id)
+        return {"type": "ended", "last_seq": r.last_seq, "segments": r.segments}
+    return svc.append(stream_id, *parsed).message()

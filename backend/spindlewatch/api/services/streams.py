@@ -3,24 +3,26 @@
 One stream (``stream_id`` chosen by the collector) belongs to one machine. ``append`` validates a
 chunk (columns fixed by the first chunk, finite values in physical ranges, time strictly
 increasing and continuing the previous chunk at the machine's rate) and, in ONE transaction,
-stores it, advances ``last_seq`` and cuts every segment that became complete. Only after the
-commit (SQLite: WAL + synchronous=FULL, i.e. fsync'ed) is the chunk acknowledged. A chunk with
-``seq <= last_seq`` is a duplicate: acknowledged again, not stored again; a chunk beyond
-``last_seq + 1`` is refused with the sequence to resume from. So a collector that lost its
-connection reconnects, reads ``last_seq`` from the hello, and resends from there: no loss, no
-duplicate. Chunks arriving together (many collectors) share one transaction and one fsync
-(group commit), each acknowledged after that commit.
+stores it and advances ``last_seq``. Only after the commit (SQLite: WAL + synchronous=FULL,
+i.e. fsync'ed) is the chunk acknowledged. A chunk with ``seq <= last_seq`` is a duplicate:
+acknowledged again, not stored again; a chunk beyond ``last_seq + 1`` is refused with the
+sequence to resume from. So a collector that lost its connection reconnects, reads
+``last_seq`` from the hello, and resends from there: no loss, no duplicate. Chunks arriving
+together (many collectors) share one transaction and one fsync (group commit), each
+acknowledged after that commit.
 
-Segments: stream time is cut at T0 + k*S (T0 = floor(first time_s), S = SPINDLEWATCH_SEGMENT_S
-rounded to whole seconds, so 1 s buckets never straddle segments). Segment k is cut when a sample
-at or after its end has arrived (or at ``end``) by a cutter thread, off the acknowledgement
-path (the chunks are already durable; open streams are re-cut at start-up); it is stored as a
-trace with ``WARMUP_SAMPLES(fs)`` leading samples of the previous segment (the estimator's warm-up,
-dropped by the pipeline), so its results do not depend on how the stream was chunked.
+Segments: cut at whole epoch seconds k*S apart (S = SPINDLEWATCH_SEGMENT_S rounded to whole
+seconds; :func:`segment_grid`), so 1 s buckets never straddle segments while the start time is
+kept exactly. Segment k is cut when a sample at or after its end has arrived (or at ``end``),
+off the acknowledgement path, in the cutting process (the chunks are already durable; open
+streams are re-cut at start-up); it is stored as a trace with ``WARMUP_SAMPLES(fs)`` leading
+samples of the previous segment (the estimator's warm-up, dropped by the pipeline), so its
+results do not depend on how the stream was chunked.
 """
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import logging
 import math
@@ -28,7 +30,9 @@ import multiprocessing as mp
 import os
 import queue
 import threading
-from concurrent.futures import ProcessPoolExecutor
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -105,15 +109,23 @@ class _StreamState:
 
 @dataclass
 class _Pending:
-    """One chunk waiting for the group commit."""
+    """One chunk waiting for the group commit; ``finish`` wakes its caller (a blocked thread
+    through ``done``, or a coroutine through ``notify``, run by the writer thread)."""
 
     stream_id: str
     seq: int
     columns: list[str]
     rows: Any
     done: threading.Event = field(default_factory=threading.Event)
+    notify: Callable[[], object] | None = None
     result: AppendResult | None = None
     due: bool = False
+    t_put: float = field(default_factory=time.perf_counter)  # [s] when it reached the writer
+
+    def finish(self) -> None:
+        self.done.set()
+        if self.notify is not None:
+            self.notify()
 
 
 class StreamService:
@@ -127,6 +139,10 @@ class StreamService:
         self._writes: queue.Queue[_Pending] = queue.Queue()
         self._machines: dict[int, tuple[Any, MachineDescription]] = {}
         self._pool: ProcessPoolExecutor | None = None
+        self._enders: ThreadPoolExecutor | None = None
+        # set to a list to record, per chunk: (stream_id, seq, t_put, t_batch, t_executed,
+        # t_committed) [time.perf_counter s]: where the ack time goes (benchmarks/bench_stream)
+        self.timings: list[tuple[str, int, float, float, float, float]] | None = None
         threading.Thread(target=self._cutter, name="sw-stream-cutter", daemon=True).start()
         threading.Thread(target=self._writer, name="sw-stream-writer", daemon=True).start()
 
@@ -156,8 +172,8 @@ class StreamService:
                                   [field_error("path.machine_id", "no model",
                                                "upload an identification trace first")])
                 row = StreamRow(id=stream_id, machine_id=machine_id, last_seq=-1,
-                                t0_epoch=float(round(opts.start_time)) if opts.start_time
-                                is not None else math.nan,
+                                t0_epoch=float(opts.start_time) if opts.start_time
+                                is not None else math.nan,  # exact: see segment_grid
                                 meta={"torque_signal": opts.torque_signal,
                                       "position_side": opts.position_side,
                                       "tool_length_mm": opts.tool_length_mm})
@@ -182,9 +198,31 @@ class StreamService:
         p = _Pending(stream_id, seq, list(columns), rows)
         self._writes.put(p)
         p.done.wait()
+        return self._settled(p)
+
+    async def append_async(self, stream_id: str, seq: int, columns: list[str], rows: Any
+                           ) -> AppendResult:
+        """:meth:`append` for the event loop: the coroutine waits for the group commit without
+        holding a thread. (A blocked thread per chunk in flight ran the 40-thread pool of the
+        server dry whenever commits slowed down or streams ended, and every further chunk then
+        queued for a thread before it even reached the writer.)"""
+        loop = asyncio.get_running_loop()
+        woken: asyncio.Future[None] = loop.create_future()
+
+        def wake() -> None:
+            if not woken.done():
+                woken.set_result(None)
+
+        p = _Pending(stream_id, seq, list(columns), rows,
+                     notify=lambda: loop.call_soon_threadsafe(wake))
+        self._writes.put(p)
+        await woken
+        return self._settled(p)
+
+    def _settled(self, p: _Pending) -> AppendResult:
         assert p.result is not None
         if p.due:  # cut off the acknowledgement path: the chunks are durable, the cut can wait
-            self._cuts.put(stream_id)
+            self._cuts.put(p.stream_id)
         return p.result
 
     def _writer(self) -> None:
@@ -195,17 +233,23 @@ class StreamService:
                     batch.append(self._writes.get_nowait())
                 except queue.Empty:
                     break
+            t_batch = t_exec = time.perf_counter()
             try:
                 with self.state.db.session() as s:
                     self._write_batch(s, batch)
+                    t_exec = time.perf_counter()  # statements done (incl. write-lock wait)
             except Exception:  # nothing of the batch is stored: the collectors resend
                 log.exception("stream write of %d chunks failed", len(batch))
                 for p in batch:
                     p.result = AppendResult("unavailable", p.seq, -1, [field_error(
                         "seq", "the chunk could not be stored", "resend it")])
                     p.due = False
+            t_commit = time.perf_counter()
+            if self.timings is not None:
+                self.timings.extend((p.stream_id, p.seq, p.t_put, t_batch, t_exec, t_commit)
+                                    for p in batch)
             for p in batch:
-                p.done.set()
+                p.finish()
 
     def _write_batch(self, s: Session, batch: list[_Pending]) -> None:
         """The chunks of one group commit: one SELECT of their streams (PostgreSQL: locked FOR
@@ -261,8 +305,8 @@ class StreamService:
         if not st.columns:
             st.columns = list(p.columns)
             st.first_time_s = float(t[0])
-            if math.isnan(st.t0_epoch):
-                st.t0_epoch = float(round(utcnow().timestamp() - float(t[0])))
+            if math.isnan(st.t0_epoch):  # the first sample is now (exact, see segment_grid)
+                st.t0_epoch = utcnow().timestamp() - float(t[0])
         chunk = {"stream_id": p.stream_id, "seq": seq, "t_first": float(t[0]),
                  "t_last": float(t[-1]), "n": int(t.shape[0]),
                  "payload": np.ascontiguousarray(data, dtype=np.float64).tobytes()}
@@ -270,8 +314,8 @@ class StreamService:
         st.last_time_s = float(t[-1])
         st.samples += int(t.shape[0])
         st.changed = True
-        due = st.last_time_s >= math.floor(st.first_time_s or 0.0) + \
-            (st.next_segment + 1) * self.segment_s
+        frac, origin = segment_grid(st.t0_epoch, st.first_time_s or 0.0)
+        due = st.last_time_s + frac >= origin + (st.next_segment + 1) * self.segment_s
         return AppendResult("ack", seq, seq), due, chunk
 
     def _machine(self, s: Session, machine_id: int) -> MachineDescription:
@@ -319,6 +363,9 @@ class StreamService:
         """Stop the cutting process (queued cuts of open streams are redone by ``recover``)."""
         with self._guard:
             pool, self._pool = self._pool, None
+            enders, self._enders = self._enders, None
+        if enders is not None:
+            enders.shutdown(wait=True, cancel_futures=True)
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
 
@@ -353,6 +400,15 @@ class StreamService:
         _, result = self._run_cut(stream_id, final=True)
         assert result is not None
         return result
+
+    async def end_async(self, stream_id: str) -> AppendResult:
+        """:meth:`end` on a few threads of its own: many streams ending at once (each waits for
+        its cut in the cutting process) never take the server's shared thread pool."""
+        with self._guard:
+            if self._enders is None:
+                self._enders = ThreadPoolExecutor(4, thread_name_prefix="sw-stream-end")
+            pool = self._enders
+        return await asyncio.get_running_loop().run_in_executor(pool, self.end, stream_id)
 
     # --- validation ---------------------------------------------------------------------------
     def _parse(self, row: _StreamState, machine: MachineDescription, columns: list[str],
@@ -408,16 +464,69 @@ class StreamService:
 
 
 # --- segments (run in the cutting process) -----------------------------------------------------
+def segment_overlap(s: Session, machine_id: int, fs: float) -> tuple[int | None, int, int]:
+    """``(version, warm-up, look-ahead)`` of the segments cut now for ``machine_id`` [samples].
+
+    The segment's job is pinned to ``version``, the current drive model, and the overlap is
+    what THAT model's estimate needs (``drive.estimate.model_warmup_samples``, 20 s for the
+    example machine instead of the 60 s bound: 2-3x less work per 10 s segment;
+    ``model_lookahead_samples``: the future samples it reads). With an identification pending
+    (``version`` None: the job waits for the model it produces) the bounds for any model,
+    ``WARMUP_SAMPLES(fs)`` and ``LOOKAHEAD_SAMPLES(fs)``."""
+    from spindlewatch.drive.estimate import (
+        LOOKAHEAD_SAMPLES,
+        WARMUP_SAMPLES,
+        model_lookahead_samples,
+        model_warmup_samples,
+    )
+    from spindlewatch.drive.model import DriveModel
+
+    cur = repos.current_model(s, machine_id)
+    if cur is None or repos.pending_identification(s, machine_id) is not None:
+        return None, WARMUP_SAMPLES(fs), LOOKAHEAD_SAMPLES(fs)
+    model = DriveModel.from_json(cur.model_json)
+    return cur.version, model_warmup_samples(model, fs), model_lookahead_samples(model)
+
+
+def segment_grid(t0_epoch: float, first_time_s: float) -> tuple[float, int]:
+    """The segment grid of a stream: ``(frac, origin)`` in shifted stream time u = time_s + frac.
+
+    frac = t0_epoch - floor(t0_epoch) [s] (t0_epoch: epoch s of stream time 0, kept exactly as
+    the collector gave it); the 1 s buckets of a segment are floor(u) + floor(t0_epoch), the
+    same float expression as ``repos.write_segment_results``; segment k holds the samples with
+    origin + k*S <= u < origin + (k+1)*S, origin = floor(first_time_s + frac). Its bounds are
+    whole epoch seconds, so no 1 s bucket straddles two segments whatever the fraction of the
+    start time (before, the start time was rounded to a whole second to get that, which moved
+    every sample of the stream by up to 0.5 s against the wall clock).
+    """
+    frac = t0_epoch - math.floor(t0_epoch)
+    return frac, math.floor(first_time_s + frac)
+
+
 def _background_process() -> None:
     """Initializer of the cutting process: CPU priority below the server's, whose threads
-    acknowledge chunks (``jobs.runner.BACKGROUND_NICE``)."""
+    acknowledge chunks (``jobs.runner.BACKGROUND_NICE``), commits without fsync."""
     from spindlewatch.jobs.runner import BACKGROUND_NICE, lower_priority
+    from spindlewatch.store.db import background_durability
 
     lower_priority(BACKGROUND_NICE)
+    background_durability()  # its commits acknowledge nothing; the chunks are already durable
 
 
 def cut_stream(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_attempts: int,
                final: bool) -> dict[str, Any]:
+    """:func:`_cut_once` until no new drive model came between its read and its write (a
+    model's warm-up decides the segments' overlap), at most 5 times."""
+    for _ in range(5):
+        out = _cut_once(db_url, blob_root, stream_id, segment_s, max_attempts, final)
+        if out is not None:
+            return out
+    raise RuntimeError(f"stream {stream_id!r}: the drive model changed during 5 cuts in a row; "
+                       "the chunks are kept, the next chunk or a restart cuts again")
+
+
+def _cut_once(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_attempts: int,
+              final: bool) -> dict[str, Any] | None:
     """Cut every complete segment of ``stream_id`` (and, when ``final``, the rest, then end it)
     into traces + queued jobs; a plain function of primitives, run in the cutting process.
 
@@ -428,7 +537,10 @@ def cut_stream(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_
     (compare-and-set: a concurrent cutter of the same stream makes this one a no-op), insert the
     trace and job rows, delete the chunks no later segment needs. Returns ``{"segments",
     "jobs", "waits", "last_seq"}`` (``waits[i]``: the identification job that job i waits for),
-    or ``{"missing": True}`` for an unknown stream.
+    or ``{"missing": True}`` for an unknown stream; None (nothing written) when the machine's
+    drive model changed between (1) and (3). Each segment carries the warm-up and look-ahead of
+    the model its job is pinned to (:func:`segment_overlap`); it is cut once the look-ahead
+    samples after its end have arrived, or at the stream's end (the whole trace's own end).
     """
     from spindlewatch.drive.estimate import WARMUP_SAMPLES
     from spindlewatch.jobs.tasks import database
@@ -438,7 +550,8 @@ def cut_stream(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_
     db = database(db_url)
     blobs = LocalBlobStore(Path(blob_root))
     out: dict[str, Any] = {"segments": [], "jobs": [], "waits": [], "last_seq": -1}
-    plan: list[tuple[int, np.ndarray, int]] = []  # (segment index, rows incl. warm-up, warm-up)
+    # (segment index, rows incl. warm-up and look-ahead, warm-up samples, look-ahead samples)
+    plan: list[tuple[int, np.ndarray, int, int]] = []
     with db.session() as s:  # (1) reads only
         row = s.get(StreamRow, stream_id)
         if row is None:
@@ -448,44 +561,51 @@ def cut_stream(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_
             return out
         machine = MachineDescription.from_dict(s.get_one(Machine, row.machine_id).description)
         fs = machine.sample_rate_hz
-        warm = WARMUP_SAMPLES(fs)
+        keep = WARMUP_SAMPLES(fs)  # chunks kept for the next segment: enough for any model
+        pinned, warm, look = segment_overlap(s, row.machine_id, fs)
         first_next = k = row.next_segment
         cols = list(row.columns or [])
         mid, meta, t0_epoch = row.machine_id, dict(row.meta), row.t0_epoch
         b_cut = 0.0  # end of the last segment cut [stream s]
+        frac = 0.0
         if row.first_time_s is not None and row.last_time_s is not None:
-            origin = math.floor(row.first_time_s)
-            last_t = row.last_time_s
+            frac, origin = segment_grid(t0_epoch, row.first_time_s)
+            last_u = row.last_time_s + frac
             while True:
-                a = origin + k * segment_s
+                a = origin + k * segment_s  # [a, b) in shifted time u = time_s + frac
                 b = a + segment_s
-                if last_t < b and not (final and last_t >= a):
+                if last_u < b and not (final and last_u >= a):
                     break
-                lo_t = a - (warm + 2) / fs * 1.01
+                lo_t = a - frac - (warm + 2) / fs * 1.01
                 chunks = s.scalars(select(StreamChunk).where(
                     StreamChunk.stream_id == stream_id, StreamChunk.t_last >= lo_t,
-                    StreamChunk.t_first < b).order_by(StreamChunk.seq)).all()
+                    StreamChunk.t_first < b - frac + (look + 1) / fs)
+                    .order_by(StreamChunk.seq)).all()
                 data = np.concatenate([np.frombuffer(c.payload, dtype=np.float64)
                                        .reshape(c.n, len(cols)) for c in chunks])
-                t = data[:, 0]
-                i0 = int(np.searchsorted(t, a, side="left"))
-                i1 = int(np.searchsorted(t, b, side="left"))
+                u = data[:, 0] + frac
+                i0 = int(np.searchsorted(u, a, side="left"))
+                i1 = int(np.searchsorted(u, b, side="left"))
+                if not final and data.shape[0] - i1 < look:
+                    break  # the estimate at the end reads samples not yet arrived: wait for them
                 start = max(i0 - warm, 0)
+                stop = min(i1 + look, data.shape[0])  # the stream's end: the trace's own end
                 if i1 - i0 >= 2:  # a final remainder of one sample has no rate: not processed
-                    plan.append((k, data[start:i1], i0 - start))
+                    plan.append((k, data[start:stop], i0 - start, stop - i1))
                 k += 1
                 b_cut = b
-                if final and last_t < b:
+                if final and last_u < b:
                     break
         if k == first_next and not final:
             return out
     staged: list[tuple[int, np.ndarray, int, Trace, str]] = []
-    for seg, data, warmup in plan:  # (2) blobs, outside any transaction
+    for seg, data, warmup, ahead in plan:  # (2) blobs, outside any transaction
         cd = {c: data[:, i].copy() for i, c in enumerate(cols)}
         tool = meta.get("tool_length_mm")
         if TOOL_LENGTH not in cd and tool is not None:
             cd[TOOL_LENGTH] = np.full(data.shape[0], float(tool))
-        trace = Trace.from_columns(cd, meta={"stream_id": stream_id, "segment": seg})
+        trace = Trace.from_columns(cd, meta={"stream_id": stream_id, "segment": seg,
+                                             "lookahead_samples": ahead})
         key = f"streams/{mid}/{stream_id}/{seg:08d}.parquet"
         staging = blobs.staging_dir() / f"{stream_id}-{seg}-{os.getpid()}.parquet"
         write_trace(trace, staging)
@@ -500,10 +620,12 @@ def cut_stream(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_
             StreamRow.ended.is_(False)).values(**values))
         if res.rowcount != 1:  # another cutter advanced this stream meanwhile: its rows stand
             return out
-        cur = repos.current_model(s, mid)
+        version, _, _ = segment_overlap(s, mid, fs)
+        if version != pinned:  # a new model meanwhile: its warm-up may be longer; cut again
+            s.rollback()
+            return None
         pending = repos.pending_identification(s, mid)
         waits = pending.id if pending is not None else None
-        version = None if waits is not None or cur is None else cur.version
         for seg, data, warmup, trace, key in staged:
             tr = TraceRow(machine_id=mid, kind="process", source="stream", blob_key=key,
                           sha256=hashlib.sha256(data.tobytes()).hexdigest(), n_samples=trace.n,
@@ -527,5 +649,5 @@ def cut_stream(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_
         if k > first_next:
             s.execute(delete(StreamChunk).where(
                 StreamChunk.stream_id == stream_id,
-                StreamChunk.t_last < b_cut - (warm + 2) / fs * 1.01))
+                StreamChunk.t_last < b_cut - frac - (keep + 2) / fs * 1.01))
     return out
