@@ -1,7 +1,8 @@
 """``spindlewatch serve | demo | mqtt-bridge``: the service from the command line.
 
 - ``serve``: API + job runner (+ the dashboard in ``frontend/`` if present) with the settings
-  from SPINDLEWATCH_* (see ``spindlewatch.settings``).
+  from SPINDLEWATCH_* (see ``spindlewatch.settings``); local Dask workers as processes on a
+  multi-core machine unless SPINDLEWATCH_DASK_PROCESSES says otherwise (:func:`serve_settings`).
 - ``demo`` (what ``make run`` calls): SQLite under ./data, in-process Dask, a demo machine from
   examples/dmc850v.toml, an identification and a process trace simulated and uploaded through the
   API, served on http://127.0.0.1:8000.
@@ -13,10 +14,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import io
+import os
 import sys
 import threading
 import time
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -42,12 +45,23 @@ def register(subparsers: Any) -> None:
     m.set_defaults(func=run_mqtt_bridge)
 
 
+def serve_settings(settings: Settings, environ: Mapping[str, str], cores: int) -> Settings:
+    """``serve`` runs the local Dask workers as processes when the machine has more than one
+    core and SPINDLEWATCH_DASK_PROCESSES is not set: segment jobs are CPU-heavy numpy/numba
+    work, and as threads of the API process they share its GIL with the WebSocket loop and the
+    group commit that acknowledge stream chunks (tests and ``demo`` keep threads: faster to
+    start)."""
+    if "SPINDLEWATCH_DASK_PROCESSES" in environ or settings.dask_scheduler or cores < 2:
+        return settings
+    return settings.model_copy(update={"dask_processes": True})
+
+
 def run_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from spindlewatch.api.app import create_app
 
-    settings = Settings()
+    settings = serve_settings(Settings(), os.environ, os.cpu_count() or 1)
     host = args.host or settings.host
     port = args.port or settings.port
     print(f"SpindleWatch API on http://{host}:{port} (docs /docs; data {settings.db_url})",
