@@ -226,7 +226,7 @@ class StandstillParams:
             out[st] = (window_sum(r, sig.t, fs, W, m) / (idx + 1 - m))[st]
             return out
         g = ctx.components.get("gravity")
-        tau = sig.torque_nm - (0.0 if g is None else g)
+        tau = sig.torque_nm if g is None else sig.torque_nm - g
         C = max(round(self.capture_s * fs), 1)
         # per run (runs are few): small gathers of C samples, summed in a fixed order, so chunks
         # that contain the run start reproduce the whole-trace numbers bit for bit
@@ -244,13 +244,17 @@ class StandstillParams:
         # chain's residual over capture_s up to the last feed-like sample before the run
         # (|a_set| < 100 mm/s^2: contour and reversal motion yes, the ramps of rapids, which
         # carry inertia errors, no), if that is within 0.5 s of the stop (else no load)
-        moving = (np.abs(sig.v_set) > 1e-9) & (np.abs(sig.a_set) < 100.0)
-        mv = np.flatnonzero(moving)
-        pos = np.searchsorted(mv, s0 - 1, side="right") - 1
-        j = np.where(pos >= 0, mv[np.maximum(pos, 0)] if mv.size else -1, -1)
+        # (searched only in the 0.5 s before each run start: a farther one means no load)
+        def moving(i: np.ndarray) -> BoolArray:
+            return np.asarray((np.abs(sig.v_set[i]) > 1e-9) & (np.abs(sig.a_set[i]) < 100.0))
+
+        Wn = max(math.floor(0.5 * fs), 1)  # s0 - j <= 0.5 fs  <=>  s0 - 1 - j < floor(0.5 fs)
+        back = s0[:, None] - 1 - np.arange(Wn)[None, :]
+        mvw = (back >= 0) & moving(np.maximum(back, 0))
+        j = np.where(mvw.any(axis=1), s0 - 1 - np.argmax(mvw, axis=1), -1)
         J = j[:, None] - k[None, :]
         Jc = np.maximum(J, 0)
-        use = (J >= 0) & moving[Jc]
+        use = (J >= 0) & moving(Jc)
         cnt = use.sum(axis=1)
         sums = np.where(use, ctx.residual[Jc], 0.0).sum(axis=1)
         ok = (j >= 0) & (cnt > 0) & (s0 - j <= 0.5 * fs)
