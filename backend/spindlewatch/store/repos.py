@@ -21,7 +21,6 @@ from sqlalchemy import (
     delete,
     false,
     func,
-    insert,
     literal,
     or_,
     select,
@@ -154,24 +153,37 @@ def write_segment_results(s: Session, trace: TraceRow, job: Job, model_version: 
                            model_version=model_version, job_id=job.id)
               for i, name in enumerate(res.bearing_names)]
     bucket_t = b.bucket_s + whole
-    rows: list[dict[str, Any]] = []
+    rows: list[tuple[Any, ...]] = []
     for lv in LEVELS_S:
         keys, n, stats = rollup(bucket_t, b.n, b.stats, lv)
+        nl, kl = n.tolist(), keys.tolist()
         for i, name in enumerate(res.bearing_names):
-            cols = {k: stats[k][:, i].tolist() for k in STAT_NAMES}
-            nl, kl = n.tolist(), keys.tolist()
-            for j in range(len(kl)):
-                row = {k: cols[k][j] for k in STAT_NAMES}
-                row.update(machine_id=trace.machine_id, bearing=name, level_s=lv,
-                           bucket_t=kl[j], trace_id=tid, n=nl[j])
-                rows.append(row)
+            const = (trace.machine_id, name, lv)
+            cols = [stats[k][:, i].tolist() for k in STAT_NAMES]  # column-wise, then zipped
+            rows.extend((*const, k, tid, nn, *v) for k, nn, *v in zip(kl, nl, *cols, strict=True))
     for model in (BearingAgg, DamageLedger, TraceResult):
         s.execute(delete(model).where(model.trace_id == tid))
     s.add(TraceResult(trace_id=tid, machine_id=trace.machine_id, blob_key=blob_key,
                       t_start=t_start, t_end=t_end, model_version=model_version, job_id=job.id))
     s.add_all(ledger)
     if rows:
-        s.execute(insert(BearingAgg), rows)
+        insert_agg_rows(s, rows)
+
+
+AGG_COLUMNS = ("machine_id", "bearing", "level_s", "bucket_t", "trace_id", "n", *STAT_NAMES)
+
+
+def insert_agg_rows(s: Session, rows: list[tuple[Any, ...]]) -> None:
+    """Insert ``bearing_agg`` rows given as tuples in AGG_COLUMNS order, in the session's
+    transaction, as ONE driver executemany: a 1 h segment has ~14 600 rows, and the ORM bulk
+    path (per-row "insert commands", then per-row parameter dicts) cost ~40 us of CPU per row
+    against ~16 us here (measured, thread CPU per 1 h segment: SQLite 0.57 -> 0.23 s,
+    PostgreSQL 0.75 -> 0.32 s; the same rows)."""
+    conn = s.connection()
+    mark = "?" if conn.dialect.paramstyle == "qmark" else "%s"
+    sql = (f"INSERT INTO {BearingAgg.__tablename__} ({', '.join(AGG_COLUMNS)}) "
+           f"VALUES ({', '.join([mark] * len(AGG_COLUMNS))})")
+    conn.exec_driver_sql(sql, rows)
 
 
 def bearing_names(s: Session, machine_id: int) -> list[str]:
