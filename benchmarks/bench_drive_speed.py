@@ -166,7 +166,7 @@ def main() -> None:
     tracemalloc.stop()
     print(f"peak extra memory during estimate: {peak / 1e6:.0f} MB = {peak / trace_bytes:.1f}x "
           f"the trace's arrays ({trace_bytes / 1e6:.0f} MB; bar <= 20x; numpy allocations, "
-          "tracemalloc; the numba kernels' few output arrays are not traced)")
+          "tracemalloc; the numba kernels write into numpy-allocated arrays)")
     stages = stage_breakdown(big, machine, res.model)
     total = sum(stages.values())
     print("per stage, CPU s over the 3 axes (one instrumented run; sums to "

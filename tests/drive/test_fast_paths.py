@@ -121,7 +121,14 @@ def test_standstill_capture_equals_array_reference(seed: int, n: int, T: float, 
 def test_pt1_is_scipy_lfilter_bit_for_bit(seed: int, n: int, T: float) -> None:
     x = np.random.default_rng(seed).standard_normal(n) * 100.0
     p = math.exp(-1.0 / (FS * T))
-    assert np.array_equal(pt1(x, T, FS), lfilter([1.0 - p], [1.0, -p], x))
+    y = lfilter([1.0 - p], [1.0, -p], x)
+    assert np.array_equal(pt1(x, T, FS), y)
+    # the standstill mask: the same PT1 and threshold without storing the filter output
+    sig = AxisSignals.from_arrays(np.arange(n) / FS, np.cumsum(x) / FS, np.cumsum(x) / FS,
+                                  x, CFG, fs=FS)
+    thr = float(np.median(np.abs(y))) if n > 1 else 1.0
+    mask = StandstillParams(T, thr).mask(sig)
+    assert np.array_equal(mask, np.abs(lfilter([1.0 - p], [1.0, -p], sig.v_set)) < thr)
 
 
 @settings(max_examples=25, deadline=None)

@@ -188,7 +188,9 @@ def _run(fp: FloatArray, fq: FloatArray, known_axis: str, breakaway_n: float, re
     i_p = 0.0 if math.isinf(o.prior_sigma) else 1.0 / o.prior_sigma ** 2
     force, s = np.empty(n), np.empty(n)
     window = np.empty(n, np.bool_)
-    _runs_kernel(*(np.ascontiguousarray(x, np.float64) for x in (fp, fq, rev, vx, vy)), seg, m,
+    c64 = np.ascontiguousarray
+    _runs_kernel(c64(fp, np.float64), c64(fq, np.float64), c64(rev, np.float64),
+                 c64(vx, np.float64), c64(vy, np.float64), seg, m,
                  float(o.geometry.teeth), kx[0], kx[1], ky[0], ky[1], known_axis == "x",
                  math.exp(-1.0 / (o.memory_s * fs)), float(o.force_sigma_n ** 2), i_p,
                  float(breakaway_n), float(o.min_force_n), force, window, s,

@@ -145,6 +145,16 @@ def _first_order(x: FloatArray, b0: float, p: float, y: FloatArray) -> FloatArra
     return y
 
 
+@numba.njit(cache=True, nogil=True)
+def _first_order_below(x: FloatArray, b0: float, p: float, thr: float, out: BoolArray) -> None:
+    """out[n] = |y[n]| < thr for y = :func:`_first_order` (same recursion, y not stored)."""
+    z = 0.0
+    for i in range(x.shape[0]):
+        yi = x[i] * b0 + z
+        out[i] = abs(yi) < thr
+        z = p * yi
+
+
 def pt1(x: FloatArray, time_constant_s: float, fs: float) -> FloatArray:
     """First-order delay y' = (x - y)/T_n, exact discretisation (step invariant), zero state:
     y[n] = (1 - p) x[n] + p y[n-1], p = exp(-1 / (fs T_n))."""
@@ -196,8 +206,11 @@ class StandstillParams:
 
     def mask(self, sig: AxisSignals) -> BoolArray:
         """True where the axis is at standstill (delayed speed setpoint below v_thr)."""
-        vf = pt1(sig.v_set, self.speed_loop_time_constant_s, sig.fs)
-        return np.asarray(np.abs(vf) < self.threshold_mm_s, dtype=np.bool_)
+        p = math.exp(-1.0 / (sig.fs * self.speed_loop_time_constant_s))
+        out = np.empty(sig.n, np.bool_)
+        _first_order_below(np.ascontiguousarray(sig.v_set, dtype=np.float64), 1.0 - p, p,
+                           float(self.threshold_mm_s), out)
+        return out
 
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
         """Offset [N*m] subtracted on standstill samples (0 when moving), module doc."""
