@@ -41,10 +41,16 @@ tried and is worse: the held torque depends on how the axis came to rest (presli
 changes after a load episode at rest. Limit: a load that starts within capture_s of the stop is
 taken for held friction (up to B) until it changes by more than B.
 
-Chunking: PT1 is an IIR filter restarted from zero state (time constant <= 0.1 s: decays to
-1e-12 in 2.8 s); the offset reaches back at most capture_s + hold_s + fade_s (hold mode) or 2W
-(moving average) samples, through cumulative sums restarted on absolute-sample blocks
-(bit-identical across chunkings).
+Chunking: PT1 is an IIR filter restarted from zero state (decays to 1e-12 in ln(1e12) T_n,
+<= 2.8 s); the offset reaches back hold_s + fade_s from the run start, and the load before the
+stop 0.5 s + capture_s before it (capture mode), or 2W (moving average, through cumulative sums
+restarted on absolute-sample blocks: bit-identical across chunkings). ``warmup_s`` is this
+memory for the instance's parameters (10 s + 5 s + 0.6 s = 15.6 s by default, 50.6 s with the
+former 45 s hold); the class bound ``max_warmup_s`` holds for any admissible parameters.
+
+Speed: the per-sample work of capture mode (the erasure's running maximum is sequential per run)
+and the PT1 are compiled (numba, cached on disk) with the operations of the array formulation
+(tests/drive/test_fast_paths.py).
 """
 
 from __future__ import annotations
