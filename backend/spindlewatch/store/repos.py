@@ -198,28 +198,39 @@ def history(s: Session, machine_id: int, bearing: str, level_s: int, t0: float, 
             quantity: str) -> dict[str, np.ndarray]:
     """Buckets of one bearing at ``level_s`` in [t0, t1): t, n, sum, sumsq, min, max of quantity.
 
-    Rows of several segments in one bucket are combined in SQL (sums add, min/max).
+    Rows of several segments in one bucket are combined in SQL (sums add, min/max). Read
+    through the driver's cursor straight into a float64 array: SQLAlchemy's per-row Result
+    processing was half the CPU of a 10 080-row (7-day, 60 s level) query (48 -> 26 ms).
     """
     if quantity not in (*QUANTITIES, "revs", "damage"):
         raise ValueError(f"unknown quantity {quantity!r}")
-    if quantity in ("revs", "damage"):
-        col = getattr(BearingAgg, quantity)
-        cols = [func.sum(col), func.sum(col * col), func.min(col), func.max(col)]
+    if quantity in ("revs", "damage"):  # a whitelisted column name, never user text
+        aggs = f"sum({quantity}), sum({quantity} * {quantity}), min({quantity}), max({quantity})"
     else:
-        cols = [func.sum(getattr(BearingAgg, f"{quantity}_sum")),
-                func.sum(getattr(BearingAgg, f"{quantity}_sumsq")),
-                func.min(getattr(BearingAgg, f"{quantity}_min")),
-                func.max(getattr(BearingAgg, f"{quantity}_max"))]
+        aggs = (f"sum({quantity}_sum), sum({quantity}_sumsq), min({quantity}_min), "
+                f"max({quantity}_max)")
     lo = int(np.floor(t0 / level_s) * level_s)
-    q = (select(BearingAgg.bucket_t, func.sum(BearingAgg.n), *cols)
-         .where(BearingAgg.machine_id == machine_id, BearingAgg.bearing == bearing,
-                BearingAgg.level_s == level_s, BearingAgg.bucket_t >= lo,
-                BearingAgg.bucket_t < t1)
-         .group_by(BearingAgg.bucket_t).order_by(BearingAgg.bucket_t))
-    rows = s.connection().execute(q).fetchall()  # Core rows; tuple() is the fast path
-    arr = np.array([tuple(r) for r in rows], dtype=np.float64).reshape(-1, 6)
+    sql = (f"SELECT bucket_t, sum(n), {aggs} FROM {BearingAgg.__tablename__} "
+           "WHERE machine_id = ? AND bearing = ? AND level_s = ? AND bucket_t >= ? "
+           "AND bucket_t < ? GROUP BY bucket_t ORDER BY bucket_t")
+    rows = _driver_rows(s, sql, (machine_id, bearing, level_s, lo, t1))
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 6)
     return {"t": arr[:, 0], "n": arr[:, 1], "sum": arr[:, 2], "sumsq": arr[:, 3],
             "min": arr[:, 4], "max": arr[:, 5]}
+
+
+def _driver_rows(s: Session, sql: str, params: tuple[Any, ...]) -> list[tuple[Any, ...]]:
+    """Run ``sql`` (``?`` placeholders) on the session's own connection (its transaction)
+    through the DBAPI cursor; plain tuples, no SQLAlchemy row or type processing."""
+    conn = s.connection()
+    if conn.dialect.paramstyle != "qmark":
+        sql = sql.replace("?", "%s")
+    cur = conn.connection.driver_connection.cursor()  # type: ignore[union-attr]
+    try:
+        cur.execute(sql, params)
+        return list(cur.fetchall())
+    finally:
+        cur.close()
 
 
 def replacement_time(s: Session, machine_id: int, bearing: str, before: float | None = None
