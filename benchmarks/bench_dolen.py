@@ -78,6 +78,7 @@ def _chain(ident: Trace, machine: MachineDescription) -> Any:
         print(f"  main chain: not available ({e})")
         return None
     model = identify(ident, machine).model
+    print(f"  chain transfer stage (identified): {model.axes['x'].effects['transfer']}")
 
     def run(tr: Trace) -> dict[str, np.ndarray]:
         return dict(estimate(tr, machine, model).force_n)
@@ -133,6 +134,99 @@ def truth_floor(machine: MachineDescription, plant: PlantParams, seed: int, axis
         - tr["gravity_nm"] - tr["cogging_nm"] - tr["screw_ripple_nm"] - J * alpha
     return np.asarray(cfg.tool_force_sign * (tau * cfg.force_per_torque
                                              - mech.load_mass_kg * a_load), np.float64)
+
+
+def floor_audit(machine: MachineDescription, plant: PlantParams, seed: int, axis: str,
+                opts: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """Audit of floor 2 on the plant recorded at EVERY integration step (h = 1/(fs_sim n_sub),
+    20 kHz), per block A = RMS(F^ - F)/RMS(F) over the steady window, for
+
+    - "identity": F = s (k_F (tau_used - T_fm - T_cog - T_scr - J alpha) - F_f - m_L a_L) with
+      the exact per-step accelerations of the integrator (alpha = (w[j+1] - w[j]) / h) and the
+      torque that acts in the step: zero to rounding (the equation of motion holds exactly);
+    - "exact accelerations, point-sampled at FS": the same, taken at the FS instants: zero too,
+      so what floor 2 loses is only the differentiation of FS-sampled speeds;
+    - "8th-order differences at FS (floor 2)": the benchmark's floor 2 (torque recorded at the
+      start of the step, one step before the current loop's update, as the trace has it);
+    - "800 Hz anti-alias on every signal": seed 001's DAQ (Appendix: all signals, the force
+      too, 6th-order Butterworth at 800 Hz, then 2.5 kHz sampling), a causal filter at 20 kHz on
+      torque, speeds, frictions, ripple AND the reference force, then floor 2's differences.
+    """
+    from scipy.signal import butter, sosfilt
+
+    from spindlewatch.simulate import plant_kernel as kn
+    from spindlewatch.simulate.plant_pack import clocks, pack
+
+    fs_sim = fs_sim_for(FS)
+    prog = build_program("dolen-benchmark", machine, seed, fs_sim, plant=plant, fs_out=FS,
+                         **opts)
+    smp = prog.samples
+    i = ("x", "y", "z").index(axis)
+    cfg, ap = machine.axes[axis], plant.axes[axis]
+    ck = clocks(fs_sim, plant.max_step_s, ap)
+    pk = pack(axis, ap, cfg, ck)
+    n = smp.path.t.shape[0]
+    f_tool = np.ascontiguousarray(smp.force_n[:, i])
+    steps = np.arange(n * ck.n_sub, dtype=np.int64)
+    rec = kn.simulate_axis_kernel(np.ascontiguousarray(smp.path.pos_mm[:, i]) * 1e-3,
+                                  cfg.tool_force_sign * f_tool, np.zeros(n), np.zeros(n), pk.p,
+                                  pk.cog, pk.scr, pk.posf, pk.pitch, pk.enc, ck.n_sub,
+                                  ck.n_speed, ck.n_pos, steps)
+    f_step = fs_sim * ck.n_sub
+    mech = ap.mechanics
+    J = mech.motor_inertia_kgm2 + mech.screw_inertia_kgm2 / cfg.gear_ratio ** 2
+    m, kF, sgn = mech.load_mass_kg, cfg.force_per_torque, cfg.tool_force_sign
+    tau, w, v = rec[:, kn.CH_TAU], rec[:, kn.CH_W], rec[:, kn.CH_V]
+    other = rec[:, kn.CH_TFM] + rec[:, kn.CH_COG] + rec[:, kn.CH_SCR]
+    ff = rec[:, kn.CH_FF]
+    ref = np.repeat(f_tool, ck.n_sub)
+    del rec
+
+    def force(tq: np.ndarray, ot: np.ndarray, al: np.ndarray, fr: np.ndarray,
+              al_l: np.ndarray) -> np.ndarray:
+        return np.asarray(sgn * ((tq - ot - J * al) * kF - fr - m * al_l), np.float64)
+
+    def step_diff(x: np.ndarray) -> np.ndarray:
+        d = np.empty_like(x)
+        d[:-1] = np.diff(x) * f_step
+        d[-1] = d[-2]
+        return d
+
+    tau_used = np.append(tau[1:], tau[-1])  # semi-implicit Euler: the updated torque acts
+    alpha, a_l = step_diff(w), step_diff(v)
+    dec = round(f_step / FS)
+    sl = slice(0, None, dec)
+    t_step = np.arange(steps.size) / f_step
+    sos = butter(6, 800.0, fs=f_step, output="sos")
+
+    def aa(x: np.ndarray) -> np.ndarray:
+        return np.asarray(sosfilt(sos, x), np.float64)
+
+    variants = {
+        "identity": (force(tau_used, other, alpha, ff, a_l), ref, t_step),
+        "exact accelerations, point-sampled at FS": (
+            force(tau_used[sl], other[sl], alpha[sl], ff[sl], a_l[sl]), ref[sl], t_step[sl]),
+        "8th-order differences at FS (floor 2)": (
+            force(tau[sl], other[sl], _deriv8(w[sl], FS), ff[sl], _deriv8(v[sl], FS)), ref[sl],
+            t_step[sl]),
+        "800 Hz anti-alias on every signal": (
+            force(aa(tau)[sl], aa(other)[sl], _deriv8(aa(w)[sl], FS), aa(ff)[sl],
+                  _deriv8(aa(v)[sl], FS)), aa(ref)[sl], t_step[sl]),
+        "800 Hz anti-alias, torque as it acts": (
+            force(aa(tau_used)[sl], aa(other)[sl], _deriv8(aa(w)[sl], FS), aa(ff)[sl],
+                  _deriv8(aa(v)[sl], FS)), aa(ref)[sl], t_step[sl]),
+    }
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name, (est, rf, t) in variants.items():
+        rows = []
+        for blk in prog.meta["blocks"]:
+            if "steady_start_s" not in blk:
+                continue
+            idx = (t >= blk["steady_start_s"]) & (t < blk["steady_stop_s"])
+            e = float(np.sqrt(np.mean((est[idx] - rf[idx]) ** 2) / np.mean(rf[idx] ** 2)))
+            rows.append({"rpm": blk["rpm"], "level": blk["level_n"], "err": e, "amp": e})
+        out[name] = rows
+    return out
 
 
 def chain_two_mass(ident: Trace, machine: MachineDescription, axis: str) -> tuple[Any, Any]:
@@ -227,6 +321,7 @@ def run(plant: PlantParams) -> None:
                                              "air-cut params, RDFT 2-mass": [],
                                              "floor: TRUE two-mass": [],
                                              "floor: TRUE states": []}
+    audit: dict[str, list[dict[str, Any]]] = {}
     for s in EVAL_SEEDS:
         tr = run_scenario("dolen-benchmark", machine, plant, s, fs_out=FS, **opts)
         rows["observer (seed 001)"] += block_errors(
@@ -251,6 +346,9 @@ def run(plant: PlantParams) -> None:
         if os.environ.get("BENCH_NO_FLOOR") != "1":
             rows["floor: TRUE states"] += block_errors(
                 tr, truth_floor(machine, plant, s, axis, opts), axis)
+            if s == EVAL_SEEDS[0]:
+                for name, r in floor_audit(machine, plant, s, axis, opts).items():
+                    audit.setdefault(name, []).extend(r)
     print(f"  {FS:g} Hz, seeds {EVAL_SEEDS}, {len(rows['Dolen estimator'])} blocks; "
           "paper: estimator 3.29 %, observer 8.14 %; bar (chain) <= 2 %")
     for name, r in rows.items():
@@ -263,6 +361,13 @@ def run(plant: PlantParams) -> None:
                 for k in rows if rows[k]]
         print(f"    {rpm:6.0f} 1/min (tooth {rpm / 60 * 4:5.0f} Hz): "
               + " / ".join(f"{v:6.2f}" for v in vals))
+    if audit:
+        print(f"  floor-2 audit (seed {EVAL_SEEDS[0]}, plant recorded at every integration step; "
+              "per spindle speed [%]):")
+        for name, r in audit.items():
+            per = " / ".join(f"{np.mean([q['err'] for q in r if q['rpm'] == rpm]) * 100:.2f}"
+                             for rpm in sorted({q["rpm"] for q in r}))
+            print(f"    {name:<44} mean {100 * np.mean([q['err'] for q in r]):6.2f} %  ({per})")
     print(f"  ({time.perf_counter() - t0:.1f} s)")
 
 
