@@ -78,8 +78,10 @@ from spindlewatch.drive.signals import AxisSignals
 
 D0_GRID_MM = tuple(float(x) for x in np.geomspace(0.002, 3.0, 16))
 SHAPES = (1.0, 2.0, 4.0)
-IMPACT_KNOTS_MS = (0.0, 1.5, 3.0, 4.5, 6.0, 8.0, 10.0, 13.0, 16.0, 20.0, 25.0, 30.0, 40.0)
-"""Knots of h(tau) [ms]: dense over the spike (the two-mass catch takes ~4 ms here), sparse over
+IMPACT_KNOTS_MS = (0.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 40.0)
+"""Knots of h(tau) [ms]: 2 ms apart over the spike (the two-mass catch takes ~4 ms here; at 250 Hz
+a catch samples h at one phase per 4 ms, so finer knots were pinned by too few catches and a
+held-out fold could be 9 % worse), sparse over
 the loop's make-up; the last knot ends the impact window."""
 MIN_STILL_UM = 0.5
 MIN_GAP_UM = 5.0
