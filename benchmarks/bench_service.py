@@ -95,17 +95,28 @@ def _tiled(proc: Any, seconds: float) -> Any:
 
 
 def bench_upload(c: Any, state: Any, mid: int, trace: Any, tmp: Path) -> None:
+    """Upload -> results of the 1 h trace: raw body (Parquet, CSV), then the same files as a
+    multipart/form-data form (``curl -F file=@...``); the 1-min load average with each row."""
     from spindlewatch.traces.io import write_trace
 
     params = {"kind": "process", "torque_signal": "actual", "position_side": "load"}
-    for fmt, ctype in (("parquet", "application/vnd.apache.parquet"), ("csv", "text/csv")):
+    for body, fmt, ctype in (("raw", "parquet", "application/vnd.apache.parquet"),
+                             ("raw", "csv", "text/csv"),
+                             ("form", "parquet", "application/vnd.apache.parquet"),
+                             ("form", "csv", "text/csv")):
         path = tmp / f"hour.{fmt}"
-        write_trace(trace, path)
+        if not path.exists():
+            write_trace(trace, path)
         size = path.stat().st_size
+        load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
         with open(path, "rb") as f:
-            r = c.post(f"/api/v1/machines/{mid}/traces", content=f, params=params,
-                       headers={"content-type": ctype})
+            if body == "raw":
+                r = c.post(f"/api/v1/machines/{mid}/traces", content=f, params=params,
+                           headers={"content-type": ctype})
+            else:  # httpx streams the file object into the multipart body
+                r = c.post(f"/api/v1/machines/{mid}/traces", data=params,
+                           files={"file": (path.name, f, ctype)})
         r.raise_for_status()
         t_upload = time.perf_counter() - t0
         jid = r.json()["job_id"]
@@ -113,9 +124,10 @@ def bench_upload(c: Any, state: Any, mid: int, trace: Any, tmp: Path) -> None:
             time.sleep(0.02)
         t_done = time.perf_counter() - t0
         j = c.get(f"/api/v1/jobs/{jid}").json()
-        print(f"upload->results 1 h 3-axis 250 Hz ({trace.n} rows) {fmt:7s} {size / 1e6:6.1f} MB:"
-              f" {t_done:5.2f} s (202 after {t_upload:5.2f} s, job {j['run_seconds']:.2f} s, "
-              f"{j['status']})", flush=True)
+        print(f"upload->results 1 h 3-axis 250 Hz ({trace.n} rows) {fmt:7s} {body:4s} "
+              f"{size / 1e6:6.1f} MB: {t_done:5.2f} s (202 after {t_upload:5.2f} s, job "
+              f"{j['run_seconds']:.2f} s, {j['status']}); load average {load0:.1f} -> "
+              f"{os.getloadavg()[0]:.1f}", flush=True)
 
 
 async def _collector(port: int, key: str, mid: int, sid: str, names: list[str],
@@ -247,6 +259,7 @@ def bench_history(c: Any, state: Any, mid: int) -> None:
           flush=True)
     spans = [600, 3600, 86400, 7 * 86400, 30 * 86400, 365 * 86400]
     times: dict[int, list[float]] = {sp: [] for sp in spans}
+    load0 = os.getloadavg()[0]
     for i in range(240):
         sp = spans[i % len(spans)]
         t0q = float(rng.uniform(start, end - sp)) if sp < 365 * 86400 else float(start)
@@ -262,7 +275,7 @@ def bench_history(c: Any, state: Any, mid: int) -> None:
                     f" {np.percentile(np.array(v) * 1e3, 95):.0f}" for sp, v in times.items())
     print(f"history query (HTTP, <= 2000 points) p95 {np.percentile(allt, 95):.0f} ms, "
           f"p50 {np.percentile(allt, 50):.0f} ms over {allt.size} queries; p95 by span [ms]: "
-          f"{per}", flush=True)
+          f"{per}; load average {load0:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
 
 
 def main() -> None:

@@ -40,9 +40,28 @@ def test_no_server_errors(svc: RunningService) -> None:
 
 
 def _httpx(kw: dict[str, Any]) -> dict[str, Any]:
-    """requests-style transport kwargs -> httpx (TestClient) kwargs."""
+    """requests-style transport kwargs -> httpx (TestClient) kwargs; a multipart case's
+    ``files`` (values schemathesis may generate as numbers) and form ``data`` are passed on, so
+    the multipart/form-data upload body is fuzzed too (before: sent without a body)."""
     out = {k: v for k, v in kw.items() if k in ("method", "url", "params", "headers", "json",
                                                   "cookies")}
-    if kw.get("data") is not None:
-        out["content"] = kw["data"]
+    if kw.get("files") is not None:
+        items = kw["files"].items() if isinstance(kw["files"], dict) else kw["files"]
+        out["files"] = [(k, _part(v)) for k, v in items]
+        if isinstance(kw.get("data"), dict):
+            out["data"] = kw["data"]
+    elif kw.get("data") is not None:
+        if isinstance(kw["data"], dict):
+            out["data"] = kw["data"]
+        else:
+            out["content"] = kw["data"]
     return out
+
+
+def _part(v: Any) -> Any:
+    """A multipart file value as httpx takes it: bytes, or (filename, bytes, ...)."""
+    if isinstance(v, (bytes, bytearray)):
+        return bytes(v)
+    if isinstance(v, tuple):
+        return tuple(_part(x) if i == 1 else x for i, x in enumerate(v))
+    return str(v).encode()
