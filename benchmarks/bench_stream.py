@@ -12,7 +12,8 @@ CLOCK_MONOTONIC):
 - ``exec``:  the batch's statements (validation, SELECT/INSERT/UPDATE, incl. any wait for the
   SQLite write lock held by a job or the cutter);
 - ``commit``: COMMIT = the fsync (and the WAL checkpoint when one is due);
-- ``post``:  -> the ack read by the client (wake-up of the coroutine, send, loopback).
+- ``wake``:  -> the ack written to the socket by the server (wake-up of the coroutine, send);
+- ``post``:  -> the ack read by the client (loopback, the collectors' own event loop).
 
 Printed: ack p50/p95/p99/max over all chunks and separately for the first 2 s, the middle and
 the last 2 s (streams opening/ending), the mean of each part over all chunks and over the
@@ -88,7 +89,7 @@ def _pct(a: np.ndarray) -> str:
 
 
 def report(rec: list[Record], timings: list[tuple[str, int, float, float, float, float]],
-           lag: list[float], secs: int) -> None:
+           sent: list[tuple[str, int, float]], lag: list[float], secs: int) -> None:
     """Print the figures of one run (module doc)."""
     chunks = [r for r in rec if r[1] >= 0]
     lat = np.array([r[3] for r in chunks]) * 1e3
@@ -98,14 +99,16 @@ def report(rec: list[Record], timings: list[tuple[str, int, float, float, float,
     ends = np.array([r[3] for r in rec if r[1] < 0]) * 1e3
     print(f"  end (last segment cut): {_pct(ends)}")
     srv = {(t[0], t[1]): t[2:] for t in timings}
+    out = {(t[0], t[1]): t[2] for t in sent}
     parts = []
     for sid, seq, t0, dt in chunks:
         t_put, t_batch, t_exec, t_commit = srv[(sid, seq)]
+        t_sent = out.get((sid, seq), t_commit)
         parts.append((t_put - t0, t_batch - t_put, t_exec - t_batch, t_commit - t_exec,
-                      t0 + dt - t_commit))
+                      t_sent - t_commit, t0 + dt - t_sent))
     arr = np.array(parts) * 1e3
     worst = np.argsort(lat)[-max(lat.size // 100, 1):]
-    names = ("pre", "queue", "exec", "commit", "post")
+    names = ("pre", "queue", "exec", "commit", "wake", "post")
     print("  mean [ms] over all chunks: " + ", ".join(
         f"{n} {arr[:, i].mean():.1f}" for i, n in enumerate(names)))
     print("  mean [ms] over the slowest 1 %: " + ", ".join(
@@ -135,6 +138,7 @@ def main() -> None:
         state, server, thread, key = _service(tmp, port)
         svc = server.config.app.state.streams
         svc.timings = []
+        svc.sent = []
         lag: list[float] = []
 
         async def monitor() -> None:
@@ -173,7 +177,7 @@ def main() -> None:
                       f"loopback: {n_col * secs - acked} of {n_col * secs} chunks "
                       f"unacknowledged; wall {wall:.1f} s; load average (1 min) {load0:.1f} "
                       f"before, {load1:.1f} after", flush=True)
-                report(rec, list(svc.timings), list(lag), secs)
+                report(rec, list(svc.timings), list(svc.sent), list(lag), secs)
                 t_idle = time.perf_counter()
                 done = state.runner.wait_idle(600)
                 print(f"  segment jobs {'all done' if done else 'NOT done'} "

@@ -2,9 +2,11 @@
 
 - the force is drive.estimate's, the bearing loads are the spindle model's of that force, and
   the damage per bearing equals life.damage_increments on those loads (composition, exact);
-- cutting the trace into 10 s segments with WARMUP_SAMPLES(fs) of overlap and dropping the
-  warm-up reproduces the whole-trace forces, loads and 1 s aggregates to 1e-9 relative and the
-  damage sums to the whole-trace damage (the streaming contract, ARCHITECTURE rule 4).
+- cutting the trace into 10 s segments with the model's warm-up before and its look-ahead after
+  (drive.estimate.model_warmup_samples / model_lookahead_samples, what stream segments carry)
+  and dropping both reproduces the whole-trace forces, loads and 1 s aggregates to 1e-9
+  relative and the damage sums to the whole-trace damage (the streaming contract, ARCHITECTURE
+  rule 4).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from spindlewatch.drive.estimate import WARMUP_SAMPLES, estimate
+from spindlewatch.drive.estimate import estimate, model_lookahead_samples, model_warmup_samples
 from spindlewatch.life.bearings import bearing_ratings_for
 from spindlewatch.life.damage import damage_increments
 from spindlewatch.pipeline import run_pipeline, spindle_model
@@ -37,15 +39,17 @@ def test_composition(local: dict[str, Any]) -> None:
 def test_segments_with_warmup_equal_whole_trace(local: dict[str, Any]) -> None:
     trace, machine, model, whole = local["trace"], local["machine"], local["model"], local["res"]
     fs = trace.fs
-    w = WARMUP_SAMPLES(fs)
+    w = model_warmup_samples(model, fs)
+    look = model_lookahead_samples(model)
     edges = np.unique(np.append(np.searchsorted(trace.time_s, np.arange(
         0.0, trace.time_s[-1], 10.0)), trace.n))
     total = np.zeros(len(whole.bearing_names))
     for a, b in itertools.pairwise(edges.tolist()):
         if b <= a:
             continue
-        start = max(a - w, 0)
-        seg = run_pipeline(trace.slice(start, b), machine, model, warmup_samples=a - start)
+        start, stop = max(a - w, 0), min(b + look, trace.n)
+        seg = run_pipeline(trace.slice(start, stop), machine, model, warmup_samples=a - start,
+                           lookahead_samples=stop - b)
         assert np.array_equal(seg.time_s, whole.time_s[a:b])
         for ax, f in seg.force_n.items():
             scale = np.max(np.abs(whole.force_n[ax])) + 1.0

@@ -16,6 +16,7 @@ Protocol (JSON text frames):
 from __future__ import annotations
 
 import json
+import time
 from typing import Annotated, Any
 
 import numpy as np
@@ -75,6 +76,8 @@ async def stream(ws: WebSocket, machine_id: IdPath,
             else:
                 reply = (await svc.append_async(stream_id, *parsed)).message()
             await ws.send_json(reply)
+            if svc.sent is not None:  # benchmarks/bench_stream: when the ack left the server
+                svc.sent.append((stream_id, int(reply.get("seq", -1)), time.perf_counter()))
             if reply.get("type") == "ended":
                 await ws.close()
                 return

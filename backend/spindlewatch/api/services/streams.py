@@ -143,6 +143,7 @@ class StreamService:
         # set to a list to record, per chunk: (stream_id, seq, t_put, t_batch, t_executed,
         # t_committed) [time.perf_counter s]: where the ack time goes (benchmarks/bench_stream)
         self.timings: list[tuple[str, int, float, float, float, float]] | None = None
+        self.sent: list[tuple[str, int, float]] | None = None  # (stream_id, seq, t ack sent)
         threading.Thread(target=self._cutter, name="sw-stream-cutter", daemon=True).start()
         threading.Thread(target=self._writer, name="sw-stream-writer", daemon=True).start()
 
@@ -464,15 +465,17 @@ class StreamService:
 
 
 # --- segments (run in the cutting process) -----------------------------------------------------
-def segment_overlap(s: Session, machine_id: int, fs: float) -> tuple[int | None, int, int]:
-    """``(version, warm-up, look-ahead)`` of the segments cut now for ``machine_id`` [samples].
+def segment_overlap(s: Session, machine_id: int, fs: float
+                    ) -> tuple[int | None, int | None, int, int]:
+    """``(version, waits, warm-up, look-ahead)`` of the segments cut now for ``machine_id``.
 
-    The segment's job is pinned to ``version``, the current drive model, and the overlap is
-    what THAT model's estimate needs (``drive.estimate.model_warmup_samples``, 20 s for the
-    example machine instead of the 60 s bound: 2-3x less work per 10 s segment;
-    ``model_lookahead_samples``: the future samples it reads). With an identification pending
-    (``version`` None: the job waits for the model it produces) the bounds for any model,
-    ``WARMUP_SAMPLES(fs)`` and ``LOOKAHEAD_SAMPLES(fs)``."""
+    The model rule of uploads (``repos.model_for_new_process``): the job is pinned to the newest
+    drive-model ``version`` even while an identification is pending; only a machine without any
+    model has its jobs wait for the pending identification (job id ``waits``). The overlap
+    [samples] is what THAT model's estimate needs (``drive.estimate.model_warmup_samples``, 20 s
+    for the example machine instead of the 60 s bound: 2-3x less work per 10 s segment;
+    ``model_lookahead_samples``: the future samples it reads); for a model still to come, the
+    bounds for any model, ``WARMUP_SAMPLES(fs)`` and ``LOOKAHEAD_SAMPLES(fs)``."""
     from spindlewatch.drive.estimate import (
         LOOKAHEAD_SAMPLES,
         WARMUP_SAMPLES,
@@ -481,11 +484,13 @@ def segment_overlap(s: Session, machine_id: int, fs: float) -> tuple[int | None,
     )
     from spindlewatch.drive.model import DriveModel
 
-    cur = repos.current_model(s, machine_id)
-    if cur is None or repos.pending_identification(s, machine_id) is not None:
-        return None, WARMUP_SAMPLES(fs), LOOKAHEAD_SAMPLES(fs)
-    model = DriveModel.from_json(cur.model_json)
-    return cur.version, model_warmup_samples(model, fs), model_lookahead_samples(model)
+    version, waits = repos.model_for_new_process(s, machine_id)
+    row = repos.model_version(s, machine_id, version) if version is not None else None
+    if row is None:
+        return None, waits.id if waits is not None else None, WARMUP_SAMPLES(fs), \
+            LOOKAHEAD_SAMPLES(fs)
+    model = DriveModel.from_json(row.model_json)
+    return version, None, model_warmup_samples(model, fs), model_lookahead_samples(model)
 
 
 def segment_grid(t0_epoch: float, first_time_s: float) -> tuple[float, int]:
@@ -562,7 +567,7 @@ def _cut_once(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_a
         machine = MachineDescription.from_dict(s.get_one(Machine, row.machine_id).description)
         fs = machine.sample_rate_hz
         keep = WARMUP_SAMPLES(fs)  # chunks kept for the next segment: enough for any model
-        pinned, warm, look = segment_overlap(s, row.machine_id, fs)
+        pinned, waits, warm, look = segment_overlap(s, row.machine_id, fs)
         first_next = k = row.next_segment
         cols = list(row.columns or [])
         mid, meta, t0_epoch = row.machine_id, dict(row.meta), row.t0_epoch
@@ -620,12 +625,10 @@ def _cut_once(db_url: str, blob_root: str, stream_id: str, segment_s: int, max_a
             StreamRow.ended.is_(False)).values(**values))
         if res.rowcount != 1:  # another cutter advanced this stream meanwhile: its rows stand
             return out
-        version, _, _ = segment_overlap(s, mid, fs)
-        if version != pinned:  # a new model meanwhile: its warm-up may be longer; cut again
-            s.rollback()
+        version, pending = repos.model_for_new_process(s, mid)
+        if (version, pending.id if pending is not None else None) != (pinned, waits):
+            s.rollback()  # another model meanwhile: its warm-up may be longer; cut again
             return None
-        pending = repos.pending_identification(s, mid)
-        waits = pending.id if pending is not None else None
         for seg, data, warmup, trace, key in staged:
             tr = TraceRow(machine_id=mid, kind="process", source="stream", blob_key=key,
                           sha256=hashlib.sha256(data.tobytes()).hexdigest(), n_samples=trace.n,
