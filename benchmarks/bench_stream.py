@@ -15,7 +15,8 @@ CLOCK_MONOTONIC):
 - ``wake``:  -> the ack written to the socket by the server (wake-up of the coroutine, send);
 - ``post``:  -> the ack read by the client (loopback, the collectors' own event loop).
 
-Printed: ack p50/p95/p99/max over all chunks and separately for the first 2 s, the middle and
+Printed: ack p50/p95/p99/max over all chunks (as the collectors see it; and as the server
+does: WebSocket frame received -> ack written) and separately for the first 2 s, the middle and
 the last 2 s (streams opening/ending), the mean of each part over all chunks and over the
 slowest 1 %, batch sizes, the event-loop lag (a 10 ms sleep's overshoot on the server loop), the
 1-min load average before/after, and when the segment-job backlog was done.
@@ -78,7 +79,7 @@ def _collectors_proc(port: int, key: str, mid: int, n_col: int, secs: int, names
                                for i in range(n_col)])
 
     asyncio.run(main())
-    out.put(rec)
+    out.put((rec, time.process_time()))
 
 
 def _pct(a: np.ndarray) -> str:
@@ -89,7 +90,7 @@ def _pct(a: np.ndarray) -> str:
 
 
 def report(rec: list[Record], timings: list[tuple[str, int, float, float, float, float]],
-           sent: list[tuple[str, int, float]], lag: list[float], secs: int) -> None:
+           sent: list[tuple[str, int, float, float]], lag: list[float], secs: int) -> None:
     """Print the figures of one run (module doc)."""
     chunks = [r for r in rec if r[1] >= 0]
     lat = np.array([r[3] for r in chunks]) * 1e3
@@ -99,7 +100,10 @@ def report(rec: list[Record], timings: list[tuple[str, int, float, float, float,
     ends = np.array([r[3] for r in rec if r[1] < 0]) * 1e3
     print(f"  end (last segment cut): {_pct(ends)}")
     srv = {(t[0], t[1]): t[2:] for t in timings}
-    out = {(t[0], t[1]): t[2] for t in sent}
+    out = {(t[0], t[1]): t[3] for t in sent}
+    if sent:  # the server's own view: frame received -> ack written
+        own = np.array([t[3] - t[2] for t in sent if t[1] >= 0]) * 1e3
+        print(f"  server-side (frame received -> ack written): {_pct(own)}")
     parts = []
     for sid, seq, t0, dt in chunks:
         t_put, t_batch, t_exec, t_commit = srv[(sid, seq)]
@@ -168,7 +172,7 @@ def main() -> None:
                 p = ctx.Process(target=_collectors_proc, args=(
                     port, key, mid, n_col, secs, names, str(tmp / "stream.npy"), out))
                 p.start()
-                rec: list[Record] = out.get(timeout=secs + 900)
+                rec, client_cpu = out.get(timeout=secs + 900)
                 p.join(30)
                 wall = time.perf_counter() - t0
                 load1 = os.getloadavg()[0]
@@ -176,7 +180,8 @@ def main() -> None:
                 print(f"streaming {n_col} collectors x {secs} s, 250 Hz, 1 s binary chunks, "
                       f"loopback: {n_col * secs - acked} of {n_col * secs} chunks "
                       f"unacknowledged; wall {wall:.1f} s; load average (1 min) {load0:.1f} "
-                      f"before, {load1:.1f} after", flush=True)
+                      f"before, {load1:.1f} after; the collectors' process used "
+                      f"{client_cpu:.0f} s of CPU", flush=True)
                 report(rec, list(svc.timings), list(svc.sent), list(lag), secs)
                 t_idle = time.perf_counter()
                 done = state.runner.wait_idle(600)

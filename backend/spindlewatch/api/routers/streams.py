@@ -61,6 +61,7 @@ async def stream(ws: WebSocket, machine_id: IdPath,
     try:
         while True:
             msg = await ws.receive()
+            t_recv = time.perf_counter()
             if msg.get("type") == "websocket.disconnect":
                 return
             parsed: Chunk | str | dict[str, Any]
@@ -77,7 +78,8 @@ async def stream(ws: WebSocket, machine_id: IdPath,
                 reply = (await svc.append_async(stream_id, *parsed)).message()
             await ws.send_json(reply)
             if svc.sent is not None:  # benchmarks/bench_stream: when the ack left the server
-                svc.sent.append((stream_id, int(reply.get("seq", -1)), time.perf_counter()))
+                svc.sent.append((stream_id, int(reply.get("seq", -1)), t_recv,
+                                 time.perf_counter()))
             if reply.get("type") == "ended":
                 await ws.close()
                 return

@@ -143,7 +143,8 @@ class StreamService:
         # set to a list to record, per chunk: (stream_id, seq, t_put, t_batch, t_executed,
         # t_committed) [time.perf_counter s]: where the ack time goes (benchmarks/bench_stream)
         self.timings: list[tuple[str, int, float, float, float, float]] | None = None
-        self.sent: list[tuple[str, int, float]] | None = None  # (stream_id, seq, t ack sent)
+        # (stream_id, seq, t frame received, t ack sent) by the WebSocket handler
+        self.sent: list[tuple[str, int, float, float]] | None = None
         threading.Thread(target=self._cutter, name="sw-stream-cutter", daemon=True).start()
         threading.Thread(target=self._writer, name="sw-stream-writer", daemon=True).start()
 
