@@ -253,15 +253,26 @@ def backlash_design(sig: AxisSignals, still_um: float, knots_s: tuple[float, ...
 
 
 def still_threshold_um(sig: AxisSignals) -> float:
-    """Load travel that marks the contact [um]: 5 position quanta (smallest non-zero step of the
-    recorded position) or 6 x the robust noise of the position increments at standstill, at
-    least 0.5 um."""
+    """Load travel that marks the contact [um], in two passes. First a safe threshold: 5 position
+    quanta (smallest non-zero step of the recorded position) or 6x the robust noise of the
+    position increments at standstill, at least 0.5 um. Then, inside the gap phases that threshold
+    finds (the load is decoupled there, so their increments are the position MEASUREMENT noise,
+    not the load jitter of a standstill under position control): 1.5 quanta or 4x that noise.
+    The catch starts with the first quantum of load motion; a coarse threshold counted that
+    sample to the gap phase and biased the motor friction A low (-10 ... -20 % on gaps of
+    30-50 um, where the gap phase holds few samples)."""
     dx = np.abs(np.diff(sig.pos_mm))
     nz = dx[dx > 0]
     q = float(nz.min()) if nz.size else 0.0
     still = np.abs(sig.v_set[1:]) < 1e-9
     noise = 1.4826 * float(np.median(dx[still])) if np.any(still) else 0.0
-    return max(5.0 * q * 1e3, 6.0 * noise * 1e3, MIN_STILL_UM)
+    first = max(5.0 * q * 1e3, 6.0 * noise * 1e3, MIN_STILL_UM)
+    G, _, _ = gap_phase(sig, first)
+    inner = (G[1:] > 0) & (G[:-1] > 0)
+    if int(inner.sum()) < 20 or q <= 0.0:
+        return first
+    noise_gap = 1.4826 * float(np.median(dx[inner]))
+    return max(1.5 * q * 1e3, 4.0 * noise_gap * 1e3)
 
 
 def lag_gap_um(sig: AxisSignals, rows: np.ndarray, k: FloatArray, K: int) -> float:
