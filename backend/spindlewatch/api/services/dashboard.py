@@ -37,15 +37,13 @@ from spindlewatch.api.deps import ServiceState
 from spindlewatch.api.problems import Problem, field_error, not_found
 from spindlewatch.api.security import Principal
 from spindlewatch.api.services import machines
-from spindlewatch.api.services.results import LOAD_DELTA, _finite, bearing_damage
+from spindlewatch.api.services.results import _finite, residual_life
 from spindlewatch.store import repos
 from spindlewatch.store.aggregates import downsample_minmax, pick_level
 from spindlewatch.store.models import (
-    DamageLedger,
     DriveModelRow,
     Job,
     Machine,
-    MaintenanceEvent,
     TraceResult,
     TraceRow,
 )
@@ -94,50 +92,39 @@ class BearingSummary:
                    bd.survival_probability)
 
 
-def summary_from_ledger(bearing: str, dmg: float, hours: float, t_first: float,
-                        t_last: float) -> BearingSummary:
-    """Residual life of a never-replaced bearing from its ledger totals, the same rule as
-    ``api.services.results.bearing_damage`` (rate r = D / running hours; duty = running hours
-    per calendar day spanned, clipped to [1/60, 24] h/day; band from loads x (1 +- 0.046),
-    damage ~ load^3, and Weibull slopes; S = exp(ln 0.9 D^1.5)) without the chart forecast."""
-    from spindlewatch.life.residual import DamageState, residual_life_band, survival_probability
+def summary_from_totals(bt: repos.BearingTotals) -> BearingSummary:
+    """The fleet row's figures of one bearing from its ledger totals since replacement: the
+    rule of GET /machines/{id}/damage (``api.services.results.residual_life``; survival
+    S = exp(ln 0.9 D^1.5)) without the chart forecast."""
+    from spindlewatch.life.residual import survival_probability
 
-    residual = days = low = high = None
-    if hours > 0:
-        rate = dmg / hours
-        span_days = max((t_last - t_first) / 86400.0, hours / 24.0)
-        duty = min(max(hours / span_days, 1.0 / 60.0), 24.0) if span_days > 0 else 24.0
-        up, dn = (1.0 + LOAD_DELTA) ** 3, (1.0 - LOAD_DELTA) ** 3
-        band = residual_life_band(DamageState(dmg, rate), DamageState(dmg * up, rate * up),
-                                  DamageState(dmg * dn, rate * dn), duty)
-        residual, days = _finite(band.nominal.running_h), _finite(band.nominal.calendar_days)
-        low, high = _finite(band.low.running_h), _finite(band.high.running_h)
-    return BearingSummary(bearing, dmg, residual, days, low, high,
-                          float(survival_probability(dmg)))
+    life = None
+    if bt.t_first is not None and bt.t_last is not None:
+        life = residual_life(bt.damage, bt.hours,
+                             bt.since if bt.since is not None else bt.t_first, bt.t_last)
+    band = life.band if life is not None else None
+    return BearingSummary(
+        bt.bearing, bt.damage,
+        _finite(band.nominal.running_h) if band is not None else None,
+        _finite(band.nominal.calendar_days) if band is not None else None,
+        _finite(band.low.running_h) if band is not None else None,
+        _finite(band.high.running_h) if band is not None else None,
+        float(survival_probability(bt.damage)))
 
 
 def fleet(s: Session, p: Principal) -> dict[str, Any]:
     """Every machine the principal may see with its worst bearing's health, status, active
     alerts, job counts and the time of its last data.
 
-    Cost: a handful of grouped queries for all machines (ledger totals per bearing); a machine
-    with a replacement event takes the exact per-bearing path of GET /machines/{id}/damage.
+    Cost: a constant number of grouped queries whatever the fleet size (the bearing totals
+    since replacement are ``repos.bearing_totals``, shared with GET /fleet).
     """
     q = select(Machine).order_by(Machine.id)
     if p.machine_ids is not None:
         q = q.where(Machine.id.in_(sorted(p.machine_ids)))
     ms = list(s.scalars(q))
     ids = [m.id for m in ms]
-    # per (machine, bearing): damage, running hours, first start, last end (one grouped query)
-    agg: dict[int, dict[str, tuple[float, float, float, float]]] = {}
-    for mid, b, d, run, lo, hi in s.execute(
-            select(DamageLedger.machine_id, DamageLedger.bearing, func.sum(DamageLedger.damage),
-                   func.sum(DamageLedger.running_s), func.min(DamageLedger.t_start),
-                   func.max(DamageLedger.t_end))
-            .where(DamageLedger.machine_id.in_(ids))
-            .group_by(DamageLedger.machine_id, DamageLedger.bearing)):
-        agg.setdefault(int(mid), {})[str(b)] = (float(d or 0.0), float(run or 0.0) / 3600.0,
-                                                 float(lo), float(hi))
+    totals = repos.bearing_totals(s, ids)
     last = {int(k): float(v) for k, v in s.execute(
         select(TraceResult.machine_id, func.max(TraceResult.t_end))
         .where(TraceResult.machine_id.in_(ids)).group_by(TraceResult.machine_id))}
@@ -150,24 +137,15 @@ def fleet(s: Session, p: Principal) -> dict[str, Any]:
         select(Alert.machine_id, func.count()).where(Alert.machine_id.in_(ids),
                                                      Alert.status.in_(("open", "acknowledged")))
         .group_by(Alert.machine_id))}
-    replaced: dict[int, set[str | None]] = {}
-    for mid, which in s.execute(select(MaintenanceEvent.machine_id, MaintenanceEvent.bearing)
-                            .where(MaintenanceEvent.machine_id.in_(ids), MaintenanceEvent.kind
-                                   .in_(("bearing_replaced", "spindle_replaced")))):
-        replaced.setdefault(int(mid), set()).add(which)
     models = {int(k): int(v) for k, v in s.execute(
         select(DriveModelRow.machine_id, func.max(DriveModelRow.version))
         .where(DriveModelRow.machine_id.in_(ids)).group_by(DriveModelRow.machine_id))}
     out = []
     for m in ms:
-        per = agg.get(m.id, {})
         worst: BearingSummary | None = None
-        if per and m.id in replaced:  # replacements reset damage: the exact per-bearing path
-            cand = [bearing_damage(s, m.id, b) for b in per]
-            worst = max((BearingSummary.of(bd) for bd in cand), key=lambda x: x.damage)
-        elif per:
-            wb = max(per, key=lambda b: per[b][0])
-            worst = summary_from_ledger(wb, *per[wb])
+        for bt in totals.get(m.id, []):  # largest damage since replacement, first on a tie
+            if worst is None or bt.damage > worst.damage:
+                worst = summary_from_totals(bt)
         n_alerts = int(alerts.get(m.id, 0))
         jc = jobs.get(m.id, {})
         tz = m.description.get("timezone") if isinstance(m.description, dict) else None
