@@ -13,7 +13,8 @@ Model, with v the actual axis speed [mm/s] and x the actual position [mm]::
   screw preload that varies along the travel.
 - s(v) = tanh(v / v_eps): the sign function, smoothed over the speed noise v_eps of the actual
   speed at standstill (identified: 3x its standard deviation), so that position noise at rest does
-  not toggle the Coulomb term.
+  not toggle the Coulomb term; a rest without a single quantum step (a load standing in a
+  backlash gap) gives the speed resolution q fs instead (:func:`sign_speed_from_noise`).
 
 Identification: least squares on the moving samples of an air cut, linear in (c1, c2, c4, g) for a
 fixed v_s, v_s by a log grid and a bounded scalar refinement.
@@ -139,12 +140,77 @@ def _settled_constant_speed(sig: AxisSignals, settle_s: float) -> np.ndarray:
     return np.asarray(c & (idx - run_start >= int(settle_s * sig.fs)))
 
 
+def position_quantum(pos_mm: FloatArray) -> float:
+    """Quantum q [mm] of a recorded position, 0.0 if the positions are not quantised.
+
+    q is the smallest non-zero increment |x[n] - x[n-1]| that RECURS (>= 3 increments within
+    0.1 % of it; a single odd step, e.g. a float round-off of a resampled trace, is not a
+    quantum), accepted only if >= 99 % of all non-zero increments are integer multiples of it
+    (within 0.01 q), and only if two neighbouring multiples k q, (k+1) q both recur (the step is
+    the spacing of the increments, not just a common divisor). Increments below 1e-9 of the
+    position magnitude are float noise (x = k q in float64 differs from its grid by ~1e-16 |x|)
+    and count as zero. Continuous
+    (float) positions fail the multiple test (their fractional parts are spread) -> 0.0.
+    """
+    x = np.asarray(pos_mm, dtype=np.float64)
+    if x.shape[0] < 3:
+        return 0.0
+    dx = np.abs(np.diff(x))
+    scale = float(np.max(np.abs(x)))
+    nz = np.sort(dx[dx > 1e-9 * max(scale, 1.0)])
+    if nz.shape[0] < 3:
+        return 0.0
+    # number of increments within [nz_i, nz_i (1 + 1e-3)] for every i; the first with >= 3
+    cnt = np.searchsorted(nz, nz * (1.0 + 1e-3), side="right") - np.arange(nz.shape[0])
+    rec = np.flatnonzero(cnt >= 3)
+    if rec.size == 0:
+        return 0.0
+    i = int(rec[0])
+    q = float(np.median(nz[i:i + int(cnt[i])]))
+    r = nz / q
+    if float(np.mean(np.abs(r - np.round(r)) <= 0.01)) < 0.99:
+        return 0.0
+    # a quantiser shows its step as the SPACING of the increments: a true increment between
+    # k q and (k+1) q reads as both, so two neighbouring multiples recur (>= 3 each). A
+    # noise-free synthetic line at a few constant speeds has one increment per speed, all
+    # multiples of a common divisor (e.g. 0.002, 0.008, 0.032 mm) that is no resolution
+    k, cnt_k = np.unique(np.round(r).astype(np.int64), return_counts=True)
+    k = k[cnt_k >= 3]
+    if not bool(np.any(np.diff(k) == 1)):
+        return 0.0
+    return q
+
+
 def sign_speed_from_noise(sig: AxisSignals) -> float:
-    """v_eps [mm/s]: 3x the std of the actual speed where the setpoint has settled, >= 1e-3."""
+    """v_eps [mm/s] of the friction sign s(v) = tanh(v / v_eps): the speed below which the
+    direction of motion is not resolved by the actual-speed signal.
+
+    With R = settled_rest(v_set) (the setpoint at rest for >= 0.25 s), q the position quantum
+    (:func:`position_quantum`, [mm]) and fs [Hz]::
+
+        v_eps = max(3 sigma_rest, 1e-3)   if the load moved by >= 1 quantum somewhere in R
+        v_eps = max(q fs, 1e-3)           if it never did (or R holds < 20 samples)
+
+    - sigma_rest [mm/s]: std of the actual speed on R, the speed jitter of a standstill under
+      position control; 3 sigma so that this jitter does not toggle the Coulomb term.
+    - q fs [mm/s]: the speed resolution of the differenced position (v = Delta x fs takes only
+      the values k q fs). A rest that reads exactly constant says only that the jitter is below
+      one quantum per sample, not that it is zero: the load of an axis with BACKLASH stands
+      still in the gap at rest (decoupled from the dithering motor), sigma_rest is 0 there and
+      v_eps collapsed to 1e-3 (clean plant ~0.05 mm/s), so the friction sign jumped on
+      single-quantum steps. Rests that do show quantum steps keep the measured 3 sigma (even
+      below q fs: the rare steps are the measurement), so coupled axes are unchanged.
+    - 1e-3 mm/s: the floor for unquantised (float) positions (q = 0), as before.
+    """
+    q = position_quantum(sig.pos_mm)
+    resolution = max(q * sig.fs, 1e-3) if q > 0.0 else 1e-3
     rest = settled_rest(sig.v_set, sig.fs)
     if int(rest.sum()) < 20:
-        return 1e-3
-    return max(3.0 * float(np.std(sig.v_act[rest])), 1e-3)
+        return resolution
+    v_rest = sig.v_act[rest]
+    if q > 0.0 and not bool(np.any(np.abs(v_rest) >= 0.5 * q * sig.fs)):
+        return resolution
+    return max(3.0 * float(np.std(v_rest)), 1e-3)
 
 
 def fit_friction(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitted:
