@@ -22,7 +22,6 @@ mean/max amplitude deviation and the correlation coefficient of its eq. 2 (Figur
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
