@@ -4,6 +4,7 @@ pipeline (segments with warm-up overlap; damage adds up over segments to float r
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import tomllib
 from pathlib import Path
@@ -366,7 +367,10 @@ def test_chunks_waiting_for_a_commit_hold_no_server_thread(
         return health_s, acks
 
     try:
-        health_s, acks = asyncio.run(run())
+        # a loop of its own in a fresh thread: the session's Playwright fixture keeps an event
+        # loop running in the main thread once the browser tests have run
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            health_s, acks = pool.submit(asyncio.run, run()).result()
     finally:
         server.should_exit = True
         thread.join(timeout=10)
