@@ -398,3 +398,25 @@ def test_numbers_for_planners_and_error_page(tab: Tab, server: Server) -> None:
     page.focus("#bearing-table tbody tr[data-bearing='B2']")
     page.keyboard.press("Enter")
     page.wait_for_function("() => location.hash.includes('bearing=B2')")
+
+
+def test_trace_page_shades_the_stalled_axis(tab: Tab, server: Server) -> None:
+    """The seeded process trace cuts along X with Y standing (test workpiece step 1): on the Y
+    tab the force chart shades exactly the API's stalled windows and says what they mean."""
+    tid = server.trace_ids[1]
+    with server.client() as c:
+        d = c.get(f"/api/v1/dashboard/traces/{tid}?max_points=500").json()
+    n_y = len(d["axes"]["y"]["stalled"])
+    assert n_y > 0 and d["axes"]["x"]["stalled"] == []
+    page = tab.page
+    page.goto(f"{server.base}/#/traces/{tid}?axis=y")
+    page.wait_for_function("() => document.body.dataset.traceLoaded > 0")
+    page.get_by_role("tab", name="Y axis").click()
+    page.wait_for_function(f"() => document.getElementById('chart-force').dataset.stalled == {n_y}")
+    rects = page.evaluate("() => document.getElementById('chart-force').layout.shapes"
+                          ".map(s => [s.x0, s.x1])")
+    assert rects == d["axes"]["y"]["stalled"]
+    assert "stands still while the other axis cuts" in page.inner_text("#stalled-note")
+    page.get_by_role("tab", name="X axis").click()
+    page.wait_for_function("() => document.getElementById('chart-force').dataset.stalled == 0")
+    assert page.locator("#stalled-note").count() == 0

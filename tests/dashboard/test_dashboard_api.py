@@ -243,3 +243,60 @@ def test_plotly_served_locally_and_path_links(svc: tuple[RunningService, int, in
     r = c.get(f"/machines/{mid}?from=10&to=20&bearing=B1", follow_redirects=False)
     assert r.status_code == 307
     assert r.headers["location"] == f"/#/machines/{mid}?from=10&to=20&bearing=B1"
+
+
+def test_stalled_windows_from_a_mask() -> None:
+    """Runs of flagged samples become [first, last + 1/fs) intervals, clipped to the view."""
+    from spindlewatch.api.services.dashboard import stalled_windows
+
+    t = np.arange(20) * 0.1
+    mask = np.zeros(20, bool)
+    mask[2:5] = True
+    mask[10:20] = True
+    np.testing.assert_allclose(stalled_windows(t, mask, 10.0, 0.0, 2.0), [[0.2, 0.5], [1.0, 2.0]],
+                               atol=1e-12)
+    np.testing.assert_allclose(stalled_windows(t, mask, 10.0, 0.3, 1.5), [[0.3, 0.5], [1.0, 1.5]],
+                               atol=1e-12)
+    assert stalled_windows(t, np.zeros(20, bool), 10.0, 0.0, 2.0) == []
+
+
+def test_trace_shows_where_an_axis_is_stalled(svc: tuple[RunningService, int, int]) -> None:
+    """The 12 s test-workpiece trace cuts along X with Y standing (step 1): the trace page lists
+    the estimator's stalled-axis windows for Y, exactly its ``ForceEstimate.crossref`` runs, and
+    inside every window the recorded Y setpoint stands still while X moves (the stage's rule,
+    checked against the raw positions)."""
+    from spindlewatch.drive.estimate import estimate
+    from spindlewatch.drive.model import DriveModel
+    from spindlewatch.jobs.tasks import load_trace
+    from spindlewatch.machine import MachineDescription
+    from spindlewatch.store import repos
+    from spindlewatch.store.models import Machine, TraceRow
+
+    rs, mid, tid = svc
+    d = rs.client.get(f"/api/v1/dashboard/traces/{tid}", params={"max_points": 500}).json()
+    win = d["axes"]["y"]["stalled"]
+    assert win, "no stalled window on the Y axis"
+    assert d["axes"]["x"]["stalled"] == []
+    with rs.state.db.session() as s:
+        row = s.get_one(TraceRow, tid)
+        trace = load_trace(rs.state.blobs, row)
+        machine = MachineDescription.from_dict(s.get_one(Machine, mid).description)
+        mrow = repos.model_version(s, mid, row.model_version)
+        assert mrow is not None
+        model = DriveModel.from_json(mrow.model_json)
+    flags = estimate(trace, machine, model).crossref["y"]
+    t = np.asarray(trace.time_s)
+    inside = np.zeros(t.shape, bool)
+    for a, b in win:
+        inside |= (t >= a - 1e-9) & (t < b - 1e-9)
+        k = (t >= a) & (t < b)
+        y_set = np.asarray(trace.axes["y"].pos_set_mm)[k]
+        x_set = np.asarray(trace.axes["x"].pos_set_mm)[k]
+        assert float(np.ptp(y_set)) < 1e-6 and float(np.ptp(x_set)) > 0.1
+    np.testing.assert_array_equal(inside, flags)
+    # a zoomed view clips the windows to it
+    a0, b0 = win[0]
+    mid_t = 0.5 * (a0 + b0)
+    dz = rs.client.get(f"/api/v1/dashboard/traces/{tid}",
+                       params={"start": mid_t, "end": b0, "max_points": 500}).json()
+    assert dz["axes"]["y"]["stalled"][0] == pytest.approx([mid_t, b0])

@@ -100,9 +100,23 @@ export async function render(view, args, query, ctx) {
     const ft = [];
     if (ax.ref_force) ft.push(...envelope(ax.ref_force, xs(ax.ref_force), `reference F${st.axis}`, "#000000", { showBand: false }));
     if (ax.force) ft.push(...envelope(ax.force, xs(ax.force), `estimated F${st.axis}`, AXIS_COLORS[st.axis] || PALETTE[0]));
-    if (ft.length) plot(cForce, ft, secondsLayout(`force on the tool F${st.axis} (N)`, { range }));
-    else emptyNote(cForce, "No force estimate");
+    if (ft.length) {
+      const fl = secondsLayout(`force on the tool F${st.axis} (N)`, { range });
+      // where the axis stands while the other XY axis cuts, static friction may carry part of
+      // the load: the estimate is less trustworthy there (drive.stalled)
+      const win = ax.stalled || [];
+      fl.shapes = win.map(([a, b]) => ({ type: "rect", xref: "x", yref: "paper", x0: a, x1: b, y0: 0, y1: 1,
+        fillcolor: "rgba(230,159,0,0.15)", line: { width: 0 }, layer: "below" }));
+      if (win.length) fl.annotations = [{ x: win[0][0], y: 1, xref: "x", yref: "paper", yanchor: "bottom", xanchor: "left",
+        text: "stalled axis", showarrow: false, font: { size: 11, color: "#8a5a00" } }];
+      plot(cForce, ft, fl);
+      cForce.dataset.stalled = String(win.length);
+    } else emptyNote(cForce, "No force estimate");
     clear(metrics);
+    if (ax.stalled && ax.stalled.length) {
+      const secs = ax.stalled.reduce((acc, [a, b]) => acc + (b - a), 0);
+      metrics.append(el("p", { class: "small", id: "stalled-note", text: `Shaded: ${st.axis.toUpperCase()} stands still while the other axis cuts (${ax.stalled.length} window${ax.stalled.length > 1 ? "s" : ""}, ${fmt(secs, 3)} s in view). Static friction may carry part of the load there, so the drive-based force can be low; the cross-reference model of seed 001 estimates it beside the chain.` }));
+    }
     const m = d.metrics && d.metrics[st.axis];
     if (m) metrics.append(metricsTable(m));
     else metrics.append(el("p", { class: "muted small", text: ax.ref_force ? "" : "No reference force in this trace (metrics need fx_ref_n … columns)." }));

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -228,7 +228,9 @@ def _events(s: Session, machine_id: int, t0: float, t1: float) -> list[dict[str,
 class TraceParts:
     """Full-rate decomposition of one trace (cached): times [s from trace start], per axis the
     measured torque, model torque and each module's torque [N*m], estimated and reference
-    force [N], bearing loads [N] from the stored results, and the seed 000 metrics."""
+    force [N], bearing loads [N] from the stored results, the seed 000 metrics, and per axis
+    the samples the estimator flags as a stalled axis (``drive.stalled``: standstill while the
+    other XY axis cuts, where static friction may carry part of the load)."""
 
     time_s: FloatArray
     torque: dict[str, FloatArray]
@@ -241,6 +243,7 @@ class TraceParts:
     metrics: dict[str, Any]
     model_version: int | None
     note: str
+    stalled: dict[str, npt.NDArray[np.bool_]] = field(default_factory=dict)
 
 
 _CACHE: OrderedDict[tuple[int, int | None, str, int | None], TraceParts] = OrderedDict()
@@ -287,6 +290,7 @@ def trace_parts(state: ServiceState, s: Session, row: TraceRow) -> TraceParts:
     comps: dict[str, dict[str, FloatArray]] = {}
     force: dict[str, FloatArray] = {}
     metrics: dict[str, Any] = {}
+    stalled: dict[str, npt.NDArray[np.bool_]] = {}
     note = ""
     ref = {a: np.asarray(v, dtype=np.float64) for a, v in (trace.ref_force_n or {}).items()}
     if mrow is None:
@@ -299,6 +303,8 @@ def trace_parts(state: ServiceState, s: Session, row: TraceRow) -> TraceParts:
             note = f"drive model v{mrow.version} does not fit this trace: {e}"
         else:
             force = {a: np.asarray(v, dtype=np.float64) for a, v in est.force_n.items()}
+            stalled = {a: np.asarray(w, dtype=np.bool_) for a, w in est.crossref.items()
+                       if w.any()}
             for a, c in est.components.items():
                 mods = {k: np.asarray(v, dtype=np.float64) for k, v in c.items()
                         if k != "process"}
@@ -321,12 +327,29 @@ def trace_parts(state: ServiceState, s: Session, row: TraceRow) -> TraceParts:
                     bearings.setdefault(name[: -len(suf)], {})[q] = \
                         table.column(name).to_numpy().astype(np.float64)
     parts = TraceParts(np.asarray(trace.time_s, dtype=np.float64), torque, model_torque, comps,
-                       force, ref, rt, bearings, metrics, mrow.version if mrow else None, note)
+                       force, ref, rt, bearings, metrics, mrow.version if mrow else None, note,
+                       stalled)
     with _LOCK:
         _CACHE[key] = parts
         while len(_CACHE) > TRACE_CACHE_SIZE:
             _CACHE.popitem(last=False)
     return parts
+
+
+def stalled_windows(t: FloatArray, mask: npt.NDArray[np.bool_], fs: float, t0: float,
+                    t1: float) -> list[list[float]]:
+    """Runs of ``mask`` as [start, end) intervals [s] clipped to [t0, t1); a run's end is its
+    last flagged sample plus one sample period 1/fs."""
+    if not mask.any():
+        return []
+    edges = np.diff(mask.astype(np.int8), prepend=np.int8(0), append=np.int8(0))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    out = []
+    for i, j in zip(starts, stops, strict=True):
+        a, b = max(float(t[i]), t0), min(float(t[j]) + 1.0 / fs, t1)
+        if b > a:
+            out.append([a, b])
+    return out
 
 
 def _series(t: FloatArray, v: FloatArray, t0: float, t1: float, max_points: int
@@ -368,6 +391,8 @@ def trace_detail(state: ServiceState, s: Session, trace_id: int, start: float | 
             ax["force"] = _series(t, p.force[a], t0, t1, max_points)
         if a in p.ref_force:
             ax["ref_force"] = _series(t, p.ref_force[a], t0, t1, max_points)
+        ax["stalled"] = (stalled_windows(t, p.stalled[a], row.fs_hz, t0, t1)
+                         if a in p.stalled else [])
         axes[a] = ax
     bearings = {b: {q: _series(p.result_time_s, v, t0, t1, max_points) for q, v in d.items()}
                 for b, d in p.bearings.items()}
