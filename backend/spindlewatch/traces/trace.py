@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -98,9 +99,10 @@ class Trace:
         """Number of samples."""
         return int(self.time_s.shape[0])
 
-    @property
+    @cached_property
     def fs(self) -> float:
-        """Sample rate [Hz] from the median sample interval."""
+        """Sample rate [Hz] from the median sample interval (computed once: the estimator, its
+        compatibility check and the stalled stage all ask for it)."""
         if self.n < 2:
             raise ValueError("a trace needs at least two samples to have a sample rate")
         return float(1.0 / np.median(np.diff(self.time_s)))
