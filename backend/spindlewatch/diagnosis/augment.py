@@ -53,10 +53,26 @@ def basic_names(machine: MachineDescription, axis: str) -> list[str]:
 
 def refit_axis(trace: Trace, machine: MachineDescription, axis: str,
                names: list[str]) -> dict[str, Any]:
-    """Re-identify the axis chain ``names`` on ``trace`` (mode ``refit``); name -> params."""
+    """Re-identify the axis chain ``names`` on ``trace`` (mode ``refit``); name -> params.
+
+    When the backlash module profiled the friction's sign width jointly with its gap model
+    (``ReversalParams.has_sign_correction``), the chain is identified once more with that width
+    written into the friction (option ``sign_speed_mm_s``) and the profile off, so the model
+    carries it where it belongs (effects/reversal.py, ``profile_sign_speed``)."""
     res = identify(axis_only(trace, axis), machine, effects={axis: list(names)},
                    options=BASIC_OPTIONS, sweeps=REFIT_SWEEPS)
-    return dict(res.model.axes[axis].effects)
+    chain = dict(res.model.axes[axis].effects)
+    rh = chain.get("reversal_hysteresis")
+    if rh is not None and "friction" in chain and getattr(rh, "has_sign_correction", False):
+        v_s = float(rh.sign_speed_mm_s)
+        opts = {**BASIC_OPTIONS, "friction": {**BASIC_OPTIONS["friction"], "sign_speed_mm_s": v_s},
+                "reversal_hysteresis": {"friction_sign_speed_mm_s": v_s,
+                                        "profile_sign_speed": False,
+                                        "sign_speed_before_mm_s": rh.base_sign_speed_mm_s}}
+        res = identify(axis_only(trace, axis), machine, effects={axis: list(names)},
+                       options=opts, sweeps=REFIT_SWEEPS)
+        chain = dict(res.model.axes[axis].effects)
+    return chain
 
 
 def fit_options(res: AxisResidual, base: Mapping[str, Any]) -> dict[str, dict[str, Any]]:

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+import numpy.typing as npt
 
 from spindlewatch.diagnosis.effects._common import (
     constant_speed_rows,
@@ -72,6 +73,7 @@ from spindlewatch.diagnosis.effects._common import (
     small_lstsq,
 )
 from spindlewatch.drive.effects.base import ChainContext, FitContext, Fitted, FloatArray, rms
+from spindlewatch.drive.effects.friction import sign_speed_from_noise
 from spindlewatch.drive.effects.inertia import closed_loop as closed_loop_filter
 from spindlewatch.drive.effects.inertia import fit_closed_loop
 from spindlewatch.drive.signals import AxisSignals
@@ -83,6 +85,16 @@ IMPACT_KNOTS_MS = (0.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 40.0)
 a catch samples h at one phase per 4 ms, so finer knots were pinned by too few catches and a
 held-out fold could be 9 % worse), sparse over
 the loop's make-up; the last knot ends the impact window."""
+SIGN_SPEED_GRID_MM_S = tuple(float(x) for x in np.geomspace(0.005, 0.5, 21))
+"""Grid of the friction sign width v_s profiled with the gap model [mm/s] (ratio 1.26 per step;
+the held-out SSE is flat within +-25 % of its minimum): from below the speed resolution q fs of a
+typical 0.1 um / 250 Hz trace (0.025 mm/s) to 0.5 mm/s, above which s(v) would reach into the
+slowest constant-speed moves."""
+SIGN_MIN_GAIN = 0.01
+"""Smallest relative reduction of the cross-validated SSE for which the profiled sign width
+replaces the friction's (below it the residual does not determine v_s)."""
+CV_FOLDS = 5
+CV_BLOCK_S = 4.0
 MIN_STILL_UM = 0.5
 MIN_GAP_UM = 5.0
 """Smallest lost motion (from the position lag) for which the backlash structure is offered: below
@@ -98,7 +110,10 @@ class ReversalParams:
     still_um : load travel marking the contact [um]; impact_knots_ms : knots of h [ms];
     impact_nm_s_per_mm : h_m [N*m per mm/s]; gap_inertia_kgm2 : (J_g, J_l) [kg*m^2];
     closed_loop : (w0 [rad/s], zeta, delay [samples]) of a_m; gap_um : lost motion from the
-    position lag [um] (evidence, not used by predict)."""
+    position lag [um] (evidence, not used by predict); sign_speed_mm_s : v_s, the friction's
+    sign width profiled jointly with the gap model [mm/s] (nan: not profiled);
+    base_sign_speed_mm_s : v_0, the sign width of the friction it was fitted against [mm/s];
+    sign_coef_nm : c_s [N*m] of the sign-width correction (about the Coulomb level c1)."""
 
     name: ClassVar[str] = "reversal_hysteresis"
     warmup_s: ClassVar[float] = 60.0
@@ -113,6 +128,9 @@ class ReversalParams:
     gap_um: float = math.nan
     gap_inertia_kgm2: tuple[float, ...] = ()
     closed_loop: tuple[float, ...] = ()
+    sign_speed_mm_s: float = math.nan
+    base_sign_speed_mm_s: float = math.nan
+    sign_coef_nm: float = 0.0
 
     def figures(self, force_per_torque: float) -> dict[str, float]:
         """The physical figures of the report (k_F = force_per_torque [N per N*m]):
@@ -124,6 +142,9 @@ class ReversalParams:
                "backlash": 1.0 if self.mode == "backlash" else 0.0}
         if self.mode == "backlash":
             out.update({"gap_um": self.gap_um, "still_um": self.still_um,
+                        "friction_sign_speed_mm_s": self.sign_speed_mm_s,
+                        "friction_sign_speed_before_mm_s": self.base_sign_speed_mm_s,
+                        "sign_coef_nm": self.sign_coef_nm,
                         "impact_impulse_nm_s_per_mm": self.impact_impulse_nm_s_per_mm,
                         "impact_mass_kg": self.impact_impulse_nm_s_per_mm * 1e3
                         * force_per_torque,
@@ -139,15 +160,138 @@ class ReversalParams:
         return float(np.trapezoid(self.impact_nm_s_per_mm,
                                   np.asarray(self.impact_knots_ms) * 1e-3))
 
+    @property
+    def has_sign_correction(self) -> bool:
+        """True when the profiled sign width differs from the friction's (then predict adds
+        c_s (tanh(v/v_s) - tanh(v/v_0)): the friction's sign term moved from v_0 to v_s)."""
+        return (math.isfinite(self.sign_speed_mm_s) and math.isfinite(self.base_sign_speed_mm_s)
+                and self.sign_speed_mm_s != self.base_sign_speed_mm_s and self.sign_coef_nm != 0.0)
+
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
         """Reversal torque [N*m]."""
         if self.mode == "backlash":
             knots = tuple(k * 1e-3 for k in self.impact_knots_ms)
             D = backlash_design(sig, self.still_um, knots, self.closed_loop)
             c = np.array([self.amplitude_nm, *self.gap_inertia_kgm2, *self.impact_nm_s_per_mm])
-            return np.asarray(D @ c, dtype=np.float64)
+            out = np.asarray(D @ c, dtype=np.float64)
+            if self.has_sign_correction:
+                out += self.sign_coef_nm * sign_column(sig.v_act, self.sign_speed_mm_s,
+                                                       self.base_sign_speed_mm_s)
+            return out
         d, s = reversal_distance(sig.pos_set_mm, sig.v_set)
         return self.amplitude_nm * column(d, s, self.extent_mm, self.shape)
+
+
+def sign_column(v: FloatArray, v_s: float, v_0: float) -> FloatArray:
+    """tanh(v / v_s) - tanh(v / v_0): the change of the friction sign s(v) [-] when its width
+    moves from v_0 to v_s [mm/s] (v the actual speed [mm/s])."""
+    return np.asarray(np.tanh(v / v_s) - np.tanh(v / v_0), dtype=np.float64)
+
+
+def cv_folds(sig: AxisSignals, rows: np.ndarray, folds: int = CV_FOLDS,
+             block_s: float = CV_BLOCK_S) -> npt.NDArray[np.int64]:
+    """Fold index of every fit row: blocks of ``block_s`` [s], block b in fold b mod ``folds``
+    (as the diagnosis selection: neighbouring samples never sit on both sides of a split)."""
+    b = np.floor((sig.t[rows] - sig.t[0]) / block_s).astype(np.int64)
+    return np.asarray(b % folds, dtype=np.int64)
+
+
+def _solve_gram(G: FloatArray, b: FloatArray) -> FloatArray:
+    """argmin of c'Gc - 2 b'c by the column-scaled normal equations (as small_lstsq)."""
+    sc = np.sqrt(np.maximum(np.diag(G), 0.0))
+    sc[sc == 0.0] = 1.0
+    c = np.linalg.lstsq(G / np.outer(sc, sc), b / sc, rcond=1e-12)[0]
+    return np.asarray(c / sc, dtype=np.float64)
+
+
+def _sign_level(F: FloatArray, v: FloatArray, v_s: float, v_0: float, col: FloatArray) -> float:
+    """Least-squares level c of F (tanh(v/v_s)/tanh(v/v_0) - 1) ~ c col [N*m] (see
+    :func:`profile_sign_speed`); 0 at v = 0, where both signs vanish."""
+    t0 = np.tanh(v / v_0)
+    ok = np.abs(t0) > 1e-12
+    dF = np.where(ok, F * (np.tanh(v / v_s) / np.where(ok, t0, 1.0) - 1.0), 0.0)
+    den = float(col @ col)
+    return float(dF @ col) / den if den > 0.0 else 0.0
+
+
+def profile_sign_speed(sig: AxisSignals, D: FloatArray, target: FloatArray, rows: np.ndarray,
+                       N: FloatArray | None, v_0: float,
+                       friction_nm: FloatArray | None = None,
+                       grid: tuple[float, ...] = SIGN_SPEED_GRID_MM_S
+                       ) -> tuple[float, float, float, float]:
+    """(v_s, c_s, CV SSE at v_s, CV SSE at v_0): the friction's sign width profiled jointly
+    with the backlash design ``D`` on the blocked cross-validated SSE of
+    ``target ~ [D, N] + c_s (tanh(v/v_s) - tanh(v/v_0))`` over the fit ``rows`` (module doc).
+
+    Both describe the reversal region: the gap phase (the load stands, the motor crosses the
+    gap) and the load's passage through zero speed, where s(v) sets how fast the Coulomb
+    friction turns. With the load standing in the gap at rest, the basic fit's v_0 comes from
+    the speed resolution, not from the friction; the gap model takes the gap-phase torque, and
+    what is left around the reversals fixes v_s. Per grid point one small Gram update per fold
+    (the design's Gram matrices are formed once), so the profile costs ~ len(grid) passes over
+    the rows.
+
+    c_s [N*m] is the level the friction's sign multiplies, taken from the friction's own torque
+    ``friction_nm`` (F, the chain's friction component on every sample): F = S tanh(v/v_0) +
+    c4 v, and moving its width to v_s gives F (tanh(v/v_s)/tanh(v/v_0) - 1) more, so c_s is
+    the least-squares level of that change on the column (= c1 for Coulomb + viscous friction,
+    up to the viscous term's c4 v, < 0.1 % of c1 below 1 mm/s). A free c_s trades against v_s
+    (a wider, weaker sign fits about as well: on a plant with v_eps = 0.05 mm/s the free fit
+    chose 0.10 at c_s = 0.57 c1); fixed at the friction's level v_s is pinned. Without
+    ``friction_nm`` c_s is fitted freely (one more linear coefficient)."""
+    coulomb_nm: float | None = None
+    X = D[rows] if N is None else np.column_stack([D[rows], N[rows]])
+    y = target[rows]
+    v = sig.v_act[rows]
+    f = cv_folds(sig, rows)
+    K = int(f.max()) + 1 if f.size else 0
+    sel = [f == k for k in range(K)]
+    Gk = [np.einsum("ij,ik->jk", X[m], X[m]) for m in sel]
+    bk = [np.einsum("ij,i->j", X[m], y[m]) for m in sel]
+    yyk = [float(np.einsum("i,i->", y[m], y[m])) for m in sel]
+
+    def cv(col: FloatArray | None) -> tuple[float, FloatArray]:
+        """CV SSE and the whole-row coefficients of [X, col] (col's coefficient fixed at
+        ``coulomb_nm`` when given: then col moves to the target side)."""
+        Gs, bs, yys = [], [], []
+        for k, m in enumerate(sel):
+            if col is None:
+                Gs.append(Gk[k])
+                bs.append(bk[k])
+                yys.append(yyk[k])
+                continue
+            ck = col[m]
+            xc = np.einsum("ij,i->j", X[m], ck)
+            cc, cy = float(ck @ ck), float(ck @ y[m])
+            if coulomb_nm is not None:
+                Gs.append(Gk[k])
+                bs.append(bk[k] - coulomb_nm * xc)
+                yys.append(yyk[k] - 2.0 * coulomb_nm * cy + coulomb_nm ** 2 * cc)
+                continue
+            Gs.append(np.block([[Gk[k], xc[:, None]], [xc[None, :], np.array([[cc]])]]))
+            bs.append(np.concatenate([bk[k], [cy]]))
+            yys.append(yyk[k])
+        Gt, bt = sum(Gs), sum(bs)
+        sse = 0.0
+        for k in range(K):
+            c = _solve_gram(Gt - Gs[k], bt - bs[k])
+            sse += yys[k] - 2.0 * float(c @ bs[k]) + float(c @ Gs[k] @ c)
+        c = _solve_gram(Gt, bt)
+        return sse, (c if coulomb_nm is None or col is None
+                     else np.concatenate([c, [coulomb_nm]]))
+
+    sse0, _ = cv(None)
+    best = (v_0, 0.0, sse0)
+    for v_s in grid:
+        if v_s == v_0:
+            continue
+        col = sign_column(v, v_s, v_0)
+        if friction_nm is not None:
+            coulomb_nm = _sign_level(friction_nm[rows], v, v_s, v_0, col)
+        sse, c = cv(col)
+        if sse < best[2] and c[-1] > 0.0:
+            best = (float(v_s), float(c[-1]), sse)
+    return best[0], best[1], best[2], sse0
 
 
 def column(d: FloatArray, s: FloatArray, d0: float, q: float) -> FloatArray:
@@ -207,10 +351,12 @@ def hats(tau_s: FloatArray, knots_s: tuple[float, ...]) -> FloatArray:
     return out
 
 
-def contact_time(sig: AxisSignals, still_um: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+def contact_time(sig: AxisSignals, still_um: float, speed_mm_s: FloatArray | None = None
+                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(G, tau, v_c): the gap phase (0/1), the time since the contact [s] (nan where no contact
-    in the current direction) and the signed contact speed [mm/s] (the setpoint speed at the
-    contact sample, held until the next reversal).
+    in the current direction) and the signed contact speed [mm/s] held until the next reversal:
+    ``speed_mm_s`` at the contact sample (the drive's speed; the setpoint speed when None),
+    its part in the new direction (>= 0).
 
     The contact falls inside the sample interval in which the load starts moving: tau at the
     contact sample = delta / |v_set|, delta the load travel from its extreme so far (the load
@@ -231,7 +377,8 @@ def contact_time(sig: AxisSignals, still_um: float) -> tuple[FloatArray, FloatAr
     j = np.maximum(last_ev, 0)
     has = (k >= 0) & (last_ev >= 0)
     tau = np.where(has, k * T + tc[j], np.nan)
-    v_c = np.where(has, s * vabs[j], 0.0)
+    sp = vabs if speed_mm_s is None else np.maximum(s * speed_mm_s, 0.0)
+    v_c = np.where(has, s * sp[j], 0.0)
     return G, tau, v_c
 
 
@@ -239,17 +386,19 @@ def backlash_design(sig: AxisSignals, still_um: float, knots_s: tuple[float, ...
                     closed_loop: tuple[float, ...] = ()) -> FloatArray:
     """(n, 1 [+ 2] + len(knots)) columns: sgn(v_set) G, [G r_m a_m, G r_m (a_m[n] - a_m[n-1])
     when ``closed_loop`` = (w0, zeta, delay) is given], then v_c h_m(tau) (module doc)."""
-    G, tau, v_c = contact_time(sig, still_um)
-    t = np.where(np.isfinite(tau), tau, -1.0)
-    H = hats(t, knots_s) if knots_s else np.zeros((sig.n, 0))
-    cols = [np.sign(sig.v_set) * G]
+    cols: list[FloatArray] = []
+    v_drive = None
     if closed_loop:
         w0, zeta, delay = closed_loop
         am = sig.config.motor_rad_per_mm * closed_loop_filter(sig.a_set, w0, zeta, int(delay),
                                                               sig.fs)
         prev = np.concatenate([am[:1], am[:-1]])
-        cols += [G * am, G * (am - prev)]
-    return np.column_stack([*cols, v_c[:, None] * H])
+        cols += [am, am - prev]
+        v_drive = closed_loop_filter(sig.v_set, w0, zeta, int(delay), sig.fs)
+    G, tau, v_c = contact_time(sig, still_um, v_drive)
+    t = np.where(np.isfinite(tau), tau, -1.0)
+    H = hats(t, knots_s) if knots_s else np.zeros((sig.n, 0))
+    return np.column_stack([np.sign(sig.v_set) * G, *(G * c for c in cols), v_c[:, None] * H])
 
 
 def still_threshold_um(sig: AxisSignals) -> float:
@@ -353,10 +502,31 @@ def fit_reversal_hysteresis(sig: AxisSignals, target: FloatArray, fctx: FitConte
         _, cb, sse_b = grid_lstsq([0], lambda g: D, target, rows, N)
         if _bic(sse_b, n, 3 + nk) < _bic(sse_t, n, 3):
             dc = d_c[np.isfinite(d_c) & (np.abs(sig.v_set) > 1e-9)]
+            v_0 = float(fctx.options.get("friction_sign_speed_mm_s")
+                        or sign_speed_from_noise(sig))
+            v_s, c_s = math.nan, 0.0
+            if bool(fctx.options.get("profile_sign_speed", True)):
+                F = fctx.components.get("friction")
+                v_s, c_s, cv_s, cv_0 = profile_sign_speed(sig, D, target, rows, N, v_0,
+                                                          None if F is None else
+                                                          np.asarray(F, dtype=np.float64))
+                report.update({"sign_speed_mm_s": v_s, "sign_speed_before_mm_s": v_0,
+                               "sign_cv_gain": 1.0 - cv_s / cv_0 if cv_0 > 0 else 0.0})
+                if v_s != v_0 and cv_s <= (1.0 - SIGN_MIN_GAIN) * cv_0:
+                    y_s = target - c_s * sign_column(sig.v_act, v_s, v_0)
+                    _, cb, sse_b = grid_lstsq([0], lambda g: D, y_s, rows, N)
+                    notes.append(f"friction sign width on {fctx.axis.upper()}: {v_s:.3g} mm/s "
+                                 f"(was {v_0:.3g}; held-out SSE {100 * (1 - cv_s / cv_0):.1f} % "
+                                 "lower with the gap modelled)")
+                else:
+                    v_s, c_s = v_0, 0.0
+            else:  # the friction carries the profiled width already (diagnosis.augment)
+                v_s = v_0
+                v_0 = float(fctx.options.get("sign_speed_before_mm_s") or v_0)
             best = ReversalParams(float(cb[0]), float(np.median(dc)) if dc.size else math.nan,
                                   4.0, "backlash", still, IMPACT_KNOTS_MS,
                                   tuple(float(x) for x in cb[3:3 + nk]), gap,
-                                  (float(cb[1]), float(cb[2])), cl)
+                                  (float(cb[1]), float(cb[2])), cl, v_s, v_0, c_s)
             sse = sse_b
             m_imp = best.impact_impulse_nm_s_per_mm * 1e3 * sig.config.force_per_torque
             report.update({"gap_um": gap, "gap_inertia_kgm2": float(cb[1]),

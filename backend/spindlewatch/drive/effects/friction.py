@@ -217,13 +217,21 @@ def fit_friction(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitt
     """Fit :class:`FrictionParams` to ``target`` torque [N*m] on the moving samples.
 
     Options (``fctx.options``): ``position_dependent`` (bool, default True for linear axes),
-    ``n_knots`` (int, default 12), ``stribeck`` (bool, default True).
+    ``n_knots`` (int, default 12), ``stribeck`` (bool, default True), ``sign_speed_mm_s``
+    (float > 0 [mm/s], default None: :func:`sign_speed_from_noise`): a sign width v_eps
+    determined elsewhere, e.g. profiled on the residual by the diagnosis' backlash module, which
+    models the reversal region where s(v) acts (opt-in; the default is unchanged).
     Notes name what the trace did not cover (low-speed or high-speed constant-velocity motion,
     position range).
     """
     opts = fctx.options
     notes: list[str] = []
-    v_eps = sign_speed_from_noise(sig)
+    v_given = opts.get("sign_speed_mm_s")
+    if v_given is not None and not (math.isfinite(float(v_given)) and float(v_given) > 0.0):
+        raise ValueError(f"axis {fctx.axis}: friction option sign_speed_mm_s = {v_given!r}; "
+                         "give a finite sign width > 0 mm/s or leave it out (estimated from "
+                         "the standstill speed noise)")
+    v_eps = float(v_given) if v_given is not None else sign_speed_from_noise(sig)
     v = sig.v_act
     usable = np.ones(sig.n, bool) if fctx.usable is None else fctx.usable
     moving = usable & (np.abs(v) > 3.0 * v_eps) & (np.abs(sig.v_set) > 1e-9)
