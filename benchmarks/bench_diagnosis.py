@@ -17,6 +17,8 @@ RMS of each effect's own torque, from noise-identical simulations), and the wall
 3-axis identification trace.
 
 Run: ``python -m benchmarks diagnosis`` (env ``DIAG_N`` cases per effect, default 20;
+``DIAG_FORCE_N`` of them also on a milling trace, default max(3, DIAG_N // 3); ``DIAG_SEED0``
+the first seed, default 1000;
 ``DIAG_EFFECTS=a,b`` only those effects' sections; the names ``clean`` (air cuts) and
 ``clean_process`` (milling traces with reference force, load-friction workflow) select the
 clean-trace sections).
@@ -57,7 +59,8 @@ from spindlewatch.traces.trace import Trace
 
 AIR = ("stribeck_friction", "position_dependent_friction", "position_periodic_ripple",
        "reversal_hysteresis", "thermal_drift")
-SEED0 = 1000
+SEED0 = int(os.environ.get("DIAG_SEED0", "1000"))
+"""First case seed (env ``DIAG_SEED0``: the same recipe on other unseen seeds, >= 1000)."""
 
 
 def _gap(trace: Trace, machine: MachineDescription, model: DriveModel, rows_kind: str) -> float:
@@ -116,7 +119,8 @@ def bench_single(effect: str, n: int, m: MachineDescription, m1: MachineDescript
                  g_clean: float) -> dict[str, Any]:
     """The per-effect figures of the module doc."""
     first, per_ok, amp_err, red, red_x, f_red, times = [], [], [], [], [], [], []
-    names = []
+    names: list[str] = []
+    f_case: list[str] = []
     for k in range(n):
         seed = SEED0 + 37 * k + EFFECT_NAMES.index(effect)
         case = make_case((effect,), seed, m1)
@@ -168,13 +172,14 @@ def bench_single(effect: str, n: int, m: MachineDescription, m1: MachineDescript
         e0 = math.sqrt(max(g0 * g0 - gc * gc, 0.0))
         e1 = math.sqrt(max(g1 * g1 - gc * gc, 0.0))
         red_x.append(1.0 - e1 / e0 if e0 > 0 else math.nan)
-        if k < max(3, n // 3):
+        if k < int(os.environ.get("DIAG_FORCE_N", max(3, n // 3))):  # milling-force cases
             proc = fresh if effect == "load_dependent_friction" else \
                 x_only(process_trace(m1, case.plant, seed + 3))
             f0, f1 = _force_err(proc, mg, base), _force_err(proc, mg, rep.model)
             f_red.append(1.0 - f1 / f0)
+            f_case.append(f"{seed}: {f0:.3f} -> {f1:.3f} N")
     return {"first": first, "period": per_ok, "amp": amp_err, "red": red, "red_x": red_x,
-            "force": f_red, "time": times, "names": names}
+            "force": f_red, "force_cases": f_case, "time": times, "names": names}
 
 
 def bench_clean(n: int, m1: MachineDescription) -> tuple[list[bool], list[str]]:
@@ -321,6 +326,7 @@ def main() -> None:
         print(f"  held-out excess-gap reduction (clean gap removed): "
               f"{_stats('', r['red_x'])}; >= 50 %: {_pct([x >= 0.5 for x in r['red_x']])}")
         print(f"  1 Hz process-force RMS error reduction (milling): {_stats('', r['force'])}")
+        print(f"    base -> diagnosed per case: {'; '.join(r['force_cases'])}")
         print(f"  diagnose time per {n} traces: {_stats('s', r['time'])}")
     if not only or "clean_process" in sel:
         ok, names = bench_clean_process(n, m)
