@@ -195,14 +195,19 @@ def bench_clean(n: int, m1: MachineDescription) -> tuple[list[bool], list[str]]:
 
 def bench_clean_process(n: int, m: MachineDescription) -> tuple[list[bool], list[str]]:
     """Nothing named on clean milling traces with reference force (the load-friction workflow:
-    3-axis identification model, load_process_trace, X diagnosed)."""
+    3-axis identification model, load_process_trace, X diagnosed). Per case also the largest
+    held-out gain of any candidate in the first step (how far from the 10 % bar)."""
     ok, names = [], []
     for k in range(n):
         pl = basic_plant()
-        base = fit_basic(run_scenario("identification", m, pl, seed=SEED0 + 600 + k), m)
-        rep = diagnose(load_process_trace(m, pl, SEED0 + 600 + k), m, base, axes=["x"])
+        seed = SEED0 + 600 + k
+        base = fit_basic(run_scenario("identification", m, pl, seed=seed), m)
+        rep = diagnose(load_process_trace(m, pl, seed), m, base, axes=["x"])
         ok.append(not rep.findings)
-        names.append(",".join(rep.named) or "-")
+        top = max(rep.steps[0]["candidates"], key=lambda c: c["heldout_gain"]) \
+            if rep.steps and rep.steps[0]["candidates"] else None
+        best = f"{top['name']} {100.0 * top['heldout_gain']:+.1f} %" if top else "none"
+        names.append(f"{seed}:{','.join(rep.named) or '-'} (top {best})")
     return ok, names
 
 
@@ -331,7 +336,9 @@ def main() -> None:
     if not only or "clean_process" in sel:
         ok, names = bench_clean_process(n, m)
         print(f"\nclean milling traces with reference force (load-friction workflow), nothing "
-              f"named: {_pct(ok)}   named: {' '.join(names)}")
+              f"named: {_pct(ok)}; per seed: named (largest held-out gain of step 1):")
+        for line in names:
+            print(f"  {line}")
     if only and "clean" in sel:
         ok, names = bench_clean(n, m1)
         print(f"\nclean traces, nothing named: {_pct(ok)}   named: {' '.join(names)}")

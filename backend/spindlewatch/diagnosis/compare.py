@@ -15,6 +15,17 @@ standstill module's business (seed 000 §2.1), not a missing effect of the motio
 A candidate's torque tau_c changes the gap by ``-gap_change(tau_c)``: tau_c itself on an air cut,
 LP1Hz(tau_c) with a reference force (the gap is the low-passed force error).
 
+Quasi-static rows (``AxisResidual.quasi_static_rows``): where the friction-like candidates are
+fitted and judged — the moving samples at constant setpoint speed (|a_set| < 1 mm/s^2), and in mode
+reference_force only those farther than the low-pass's reach (:func:`lowpass_reach_s`, 1.05 s at
+1 Hz) from any other sample (acceleration, standstill). The zero-phase filter spreads the large
+unmodelled error of the acceleration transients (inertia-model error, 14 N RMS on a clean plant)
+over its impulse response, so the constant-speed samples next to a transient carry it: on clean
+milling traces 80 % of the constant-speed SSE sat within 0.25 s of a transient (9.9 N RMS there
+against 0.6 N farther away), and friction-shaped candidates fitted that smear
+(``benchmarks/bench_diagnosis.py`` clean_process). On an air cut the gap is not filtered and the
+rows are the constant-speed samples.
+
 Cross-axis effects (load-dependent friction) read the other axes' process forces: the caller
 passes them (``other_force_n``, the base model's estimates of the other axes) and they are kept
 with the gap for the candidates' fits and predictions.
@@ -22,6 +33,8 @@ with the gap for the candidates' fits and predictions.
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -29,14 +42,44 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from spindlewatch.diagnosis.effects._common import constant_speed_rows
 from spindlewatch.drive.effects.base import FloatArray, rms
 from spindlewatch.drive.estimate import run_chain, trace_fs
-from spindlewatch.drive.metrics import lowpass_zero_phase
+from spindlewatch.drive.metrics import FILTER_HZ, lowpass_zero_phase
 from spindlewatch.drive.signals import AxisSignals
 from spindlewatch.machine import MachineDescription
 from spindlewatch.traces.trace import Trace
 
 BoolArray = npt.NDArray[np.bool_]
+
+REACH_TOL = 0.01
+
+
+@functools.lru_cache(maxsize=16)
+def lowpass_reach_s(fs: float, cutoff_hz: float = FILTER_HZ, tol: float = REACH_TOL) -> float:
+    """Reach of the gap's zero-phase low-pass [s]: the largest |t| at which its impulse response
+    (drive.metrics.lowpass_zero_phase of a unit impulse, computed) still exceeds ``tol`` times its
+    peak. 2nd-order Butterworth forward-backward at 1 Hz: 1.05 s for tol = 1 % (0.46 s at 5 %;
+    the response has a negative side lobe, hence the step). An error pulse leaks into samples
+    farther than this by less than ``tol`` of its filtered peak."""
+    half = max(round(8.0 * fs / cutoff_hz), 16)
+    x = np.zeros(2 * half + 1)
+    x[half] = 1.0
+    h = np.abs(lowpass_zero_phase(x, fs, cutoff_hz))
+    idx = np.flatnonzero(h > tol * h.max())
+    return float(np.max(np.abs(idx - half))) / fs
+
+
+def far_from(mask: BoolArray, reach_samples: int) -> BoolArray:
+    """True where no sample of ``~mask`` lies within ``reach_samples`` (both sides; the record
+    edges count as outside)."""
+    bad = np.concatenate([np.zeros(1, np.int64), np.cumsum(~mask, dtype=np.int64)])
+    n = mask.shape[0]
+    i = np.arange(n)
+    lo = np.clip(i - reach_samples, 0, n)
+    hi = np.clip(i + reach_samples + 1, 0, n)
+    inside = (i - reach_samples >= 0) & (i + reach_samples < n)
+    return np.asarray(mask & inside & (bad[hi] - bad[lo] == 0), dtype=np.bool_)
 
 
 @dataclass
@@ -69,6 +112,15 @@ class AxisResidual:
         if self.reference_torque is None:
             return tau
         return lowpass_zero_phase(np.asarray(tau, dtype=np.float64), self.sig.fs)
+
+    def quasi_static_rows(self) -> BoolArray:
+        """Constant-speed moving samples, in mode reference_force only those beyond the
+        low-pass's reach of every non-constant-speed sample (module doc)."""
+        const = constant_speed_rows(self.sig)
+        if self.reference_torque is None:
+            return const
+        reach = math.ceil(lowpass_reach_s(self.sig.fs) * self.sig.fs)
+        return far_from(const, reach)
 
     @property
     def gap_nm(self) -> float:

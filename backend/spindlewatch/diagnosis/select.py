@@ -37,7 +37,7 @@ import numpy.typing as npt
 
 from spindlewatch.diagnosis.catalogue import CANDIDATES, Candidate
 from spindlewatch.diagnosis.compare import AxisResidual
-from spindlewatch.diagnosis.effects._common import constant_speed_rows, small_lstsq
+from spindlewatch.diagnosis.effects._common import small_lstsq
 from spindlewatch.drive.effects.base import ChainContext, FitContext, FloatArray
 
 BoolArray = npt.NDArray[np.bool_]
@@ -96,8 +96,11 @@ def folds_of(t: FloatArray, k: int, block_s: float) -> tuple[npt.NDArray[np.int6
     return b % k, b
 
 
-def nuisance_design(res: AxisResidual, base: Mapping[str, Any]) -> FloatArray:
-    """The base model's linear directions: s(v), v (friction), unit-inertia torque, constant."""
+def nuisance_design(res: AxisResidual, base: Mapping[str, Any], *,
+                    inertia: bool = True) -> FloatArray:
+    """The base model's linear directions: constant, s(v), v (friction) and, with ``inertia``,
+    the unit-inertia torque; each mapped like a candidate's torque onto the gap
+    (``res.gap_change``: itself on an air cut, low-passed at 1 Hz against a reference force)."""
     from spindlewatch.diagnosis.effects._common import direction_sign
     from spindlewatch.drive.effects.inertia import InertiaParams
 
@@ -107,11 +110,11 @@ def nuisance_design(res: AxisResidual, base: Mapping[str, Any]) -> FloatArray:
     eps = float(getattr(fr, "sign_speed_mm_s", 1e-3))
     cols += [direction_sign(sig.v_act, eps), sig.v_act]
     j = base.get("inertia")
-    if isinstance(j, InertiaParams):
+    if inertia and isinstance(j, InertiaParams):
         u = InertiaParams(1.0, j.lead_samples, j.w0_rad_s, j.zeta, j.delay_samples,
                           j.accel_limit_mm_s2)
         cols.append(u.predict(sig))
-    return np.column_stack(cols)
+    return np.column_stack([res.gap_change(np.asarray(c, dtype=np.float64)) for c in cols])
 
 
 def _predict(cand: Candidate, params: Any, res: AxisResidual) -> FloatArray:
@@ -148,7 +151,7 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
     fit_options = fit_options or {}
     sig, e = res.sig, res.residual
     fold, block = folds_of(sig.t, options.folds, options.block_s)
-    row_sets = {"moving": res.rows, "const": constant_speed_rows(sig)}
+    row_sets = {"moving": res.rows, "const": res.quasi_static_rows()}
     baselines: dict[str, FloatArray] = {}
     for kind, rows in row_sets.items():
         # baseline per fold: nuisance-only refit on the training folds

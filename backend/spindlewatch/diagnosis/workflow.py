@@ -41,7 +41,6 @@ from spindlewatch.diagnosis.compare import (
     has_reference,
     other_forces,
 )
-from spindlewatch.diagnosis.effects._common import constant_speed_rows
 from spindlewatch.diagnosis.locate import locate
 from spindlewatch.diagnosis.report import DiagnosisReport, Finding, reveal_plot
 from spindlewatch.diagnosis.select import SelectOptions, evaluate, nuisance_design
@@ -152,7 +151,7 @@ def _diagnose(trace: Trace, machine: MachineDescription, base_model: DriveModel 
                      if _applicable(n, mode, has_ref, list(chain), bool(others))]
             if not offer:
                 break
-            nuis = nuisance_design(res, fixed) if mode == "refit" else None
+            nuis = nuisance_design(res, fixed, inertia=mode == "refit")
             evs = evaluate(res, fixed, offer, nuisance=nuis, options=select,
                            fit_options=fit_options(res, fixed))
             best = evs[0] if evs and evs[0].significant else None
@@ -224,7 +223,7 @@ def _effect_rms(rows_kind: str, params: Any, res: AxisResidual) -> float:
     """RMS of the effect's torque [N*m] on its rows (constant-speed or moving samples)."""
     from spindlewatch.drive.effects.base import ChainContext, rms
 
-    rows = constant_speed_rows(res.sig) if rows_kind == "const" else res.rows
+    rows = res.quasi_static_rows() if rows_kind == "const" else res.rows
     tau = params.predict(res.sig, ChainContext(res.process_torque, res.components,
                                                res.other_force_n))
     return rms(np.asarray(tau)[rows])
