@@ -282,15 +282,22 @@ def profile_sign_speed(sig: AxisSignals, D: FloatArray, target: FloatArray, rows
 
     sse0, _ = cv(None)
     best = (v_0, 0.0, sse0)
-    for v_s in grid:
-        if v_s == v_0:
-            continue
-        col = sign_column(v, v_s, v_0)
-        if friction_nm is not None:
-            coulomb_nm = _sign_level(friction_nm[rows], v, v_s, v_0, col)
-        sse, c = cv(col)
-        if sse < best[2] and c[-1] > 0.0:
-            best = (float(v_s), float(c[-1]), sse)
+
+    def scan(points: list[float]) -> None:
+        nonlocal best, coulomb_nm
+        for v_s in points:
+            if v_s == v_0:
+                continue
+            col = sign_column(v, v_s, v_0)
+            if friction_nm is not None:
+                coulomb_nm = _sign_level(friction_nm[rows], v, v_s, v_0, col)
+            sse, c = cv(col)
+            if sse < best[2] and c[-1] > 0.0:
+                best = (float(v_s), float(c[-1]), sse)
+
+    scan(list(grid))
+    if best[0] in grid and len(grid) > 1:  # refine between the neighbours of the coarse best
+        scan(refine_log(grid, best[0], 7))
     return best[0], best[1], best[2], sse0
 
 
