@@ -26,7 +26,13 @@ import pytest
 from spindlewatch.diagnosis.augment import fit_options
 from spindlewatch.diagnosis.compare import AxisResidual, far_from, lowpass_reach_s
 from spindlewatch.diagnosis.effects._common import constant_speed_rows, direction_sign
-from spindlewatch.diagnosis.select import SelectOptions, evaluate, nuisance_design
+from spindlewatch.diagnosis.select import (
+    SelectOptions,
+    evaluate,
+    jackknife_se,
+    model_standard_errors,
+    nuisance_design,
+)
 from spindlewatch.drive.effects.friction import FrictionParams
 from spindlewatch.drive.metrics import lowpass_zero_phase
 from spindlewatch.drive.signals import AxisSignals
@@ -154,3 +160,58 @@ def test_hidden_position_friction_is_named(mill_sig: AxisSignals, cfg: AxisConfi
     q = res.quasi_static_rows()
     fit = evs[0].params.profile(sig.pos_mm[q])
     assert np.corrcoef(fit, g[q])[0, 1] > 0.95
+
+
+def _accel_gap(cfg: AxisConfig, dj: float) -> tuple[AxisResidual, dict[str, object]]:
+    """Air cut of a sine-accelerated axis (|a| up to ~1 m/s^2) whose inertia is ``dj`` above
+    the given model's J = 8e-3 kg*m^2, torque noise 0.02 N*m."""
+    from spindlewatch.diagnosis.effects.inertia_mismatch import InertiaMismatchParams
+    from spindlewatch.drive.effects.inertia import InertiaParams
+
+    t = np.arange(40 * 250) / 250.0
+    x = 50.0 * np.sin(2 * math.pi * 0.7 * t) * np.sin(2 * math.pi * 0.05 * t)
+    sig = AxisSignals.from_arrays(t, x, x, np.zeros_like(x), cfg, fs=250.0)
+    base: dict[str, object] = {"inertia": InertiaParams(8e-3, 0.5, 300.0, 0.7, 0, math.inf)}
+    tau = InertiaMismatchParams(dj, 0.5, 300.0, 0.7, 0, math.inf).predict(sig)
+    e = tau + np.random.default_rng(5).normal(0.0, 0.02, sig.n)
+    return AxisResidual("x", sig, e, e, None, {}, np.abs(sig.v_set) > 1e-9, {}), base
+
+
+# the given model's identification metrics: J = 8e-3, residual 30 % of the torque, 1000 samples
+# -> se_model = 8e-3 * 0.3 / sqrt(1000) = 7.6e-5 kg*m^2
+METRICS = {"inertia": {"inertia_kgm2": 8e-3, "rms_before_nm": 1.0, "rms_after_nm": 0.3,
+                       "n_samples": 1000.0}}
+
+
+def test_model_standard_error_closed_form() -> None:
+    se = model_standard_errors(METRICS)["inertia_mismatch"]
+    assert se == pytest.approx(8e-3 * 0.3 / math.sqrt(1000.0), rel=1e-12)
+    assert model_standard_errors({}) == {}
+    assert jackknife_se([1.0, 2.0, 3.0, 4.0, 5.0]) == pytest.approx(
+        math.sqrt(4 / 5 * 10.0), rel=1e-12)
+
+
+def test_inertia_change_within_the_models_uncertainty_is_not_named(cfg: AxisConfig) -> None:
+    """dJ = 5e-5 kg*m^2 (0.6 % of J) is 0.66 se_model: the held-out gain passes the gain
+    rules (the trace is all acceleration: ~18 %, above the 10 % bar) and the folds agree, but
+    the change is within the given model's own uncertainty -> not named (z < 2); with no model
+    uncertainty known the jackknife alone (a well-determined dJ) names it; a mass added since
+    the model (dJ = 2e-3, 25 %) is named with z = 26 and dJ within 2 % (noise / sqrt(n))."""
+    res, base = _accel_gap(cfg, 5e-5)
+    nuis = nuisance_design(res, base, inertia=False)
+    opts = fit_options(res, base)
+    se = model_standard_errors(METRICS)
+    ev = evaluate(res, base, ["inertia_mismatch"], nuisance=nuis, fit_options=opts,
+                  model_se=se)[0]
+    assert ev.gain > SelectOptions().min_gain and min(ev.fold_gains) > 0.0
+    assert ev.param_z is not None and ev.param_z < 1.0
+    assert not ev.significant
+    ev_j = evaluate(res, base, ["inertia_mismatch"], nuisance=nuis, fit_options=opts)[0]
+    assert ev_j.significant and ev_j.param_z is not None and ev_j.param_z > 2.0
+    res2, base2 = _accel_gap(cfg, 2e-3)
+    ev2 = evaluate(res2, base2, ["inertia_mismatch"], nuisance=nuis, model_se=se,
+                   fit_options=fit_options(res2, base2))[0]
+    # z = dJ / hypot(se_model, se_jack) with se_jack << se_model: dJ / se_model = 26
+    assert ev2.significant and ev2.param_z == pytest.approx(2e-3 / se['inertia_mismatch'],
+                                                            rel=0.05)
+    assert ev2.summary["added_inertia_kgm2"] == pytest.approx(2e-3, rel=0.02)

@@ -20,6 +20,22 @@ Significant when ``G >= min_gain`` (default 10 %), no fold gets worse by more th
 is seen in more than one held-out part of the record. The block t statistic is reported but not
 required (a large effect concentrated in the fast or the slow moves gives a few very large block
 differences and so a modest t: 98 % held-out gain on a mass mismatch came with t = 1.9).
+
+A candidate that re-estimates a parameter the given model already has (``inertia_mismatch``:
+the added inertia dJ against the model's J; mode fixed) must moreover show a change beyond the
+uncertainty of both estimates, a two-sample z test at ``min_param_z`` (2, two-sided ~95 %)::
+
+    z = dJ / sqrt(se_model^2 + se_jack^2)
+
+se_model: the given model's own standard error of J, from its identification metrics,
+``J (rms_after / rms_before) / sqrt(n)`` (one-parameter least squares, white residual: a LOWER
+bound, so the test errs towards naming); se_jack: the grouped (delete-one-fold) jackknife of dJ
+over the K fold fits, ``sqrt((K-1)/K sum (dJ_k - mean)^2)`` (the folds are blocks, so this
+carries the residual's autocorrelation). Why: against a reference force the 1 Hz gap of a milling
+trace is dominated by the transients, so a dJ of 0.2-0.3 % of J (2-3 kg, within one se_model
+of the clean plant's identification) gave held-out gains of 2-8 % (12 % with the plant's sign
+width), a mass added since the model (150-450 kg) gives z > 100.
+
 The named effect is the significant candidate with the largest G. The evidence of every
 candidate is kept.
 """
@@ -45,8 +61,8 @@ BoolArray = npt.NDArray[np.bool_]
 
 @dataclass(frozen=True)
 class SelectOptions:
-    """folds K; block_s [s]; min_gain [-]; max_fold_loss [-]; min_folds, fold_gain [-]
-    (module doc)."""
+    """folds K; block_s [s]; min_gain [-]; max_fold_loss [-]; min_folds, fold_gain [-];
+    min_param_z [-] (module doc)."""
 
     folds: int = 5
     block_s: float = 4.0
@@ -54,6 +70,11 @@ class SelectOptions:
     max_fold_loss: float = 0.02
     min_folds: int = 2
     fold_gain: float = 0.05
+    min_param_z: float = 2.0
+
+
+# candidates that re-estimate a parameter of the given model: name -> its summary key
+REESTIMATES = {"inertia_mismatch": "added_inertia_kgm2"}
 
 
 @dataclass
@@ -78,6 +99,7 @@ class Evidence:
     notes: list[str] = field(default_factory=list)
     error: str | None = None
     fit_s: float = 0.0
+    param_z: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (params as their summary; the full params live in the finding)."""
@@ -86,7 +108,7 @@ class Evidence:
                 "heldout_rms_before_nm": self.rms_before_nm,
                 "heldout_rms_after_nm": self.rms_after_nm, "significant": self.significant,
                 "summary": self.summary, "notes": self.notes, "error": self.error,
-                "fit_s": self.fit_s}
+                "fit_s": self.fit_s, "param_z": self.param_z}
 
 
 def folds_of(t: FloatArray, k: int, block_s: float) -> tuple[npt.NDArray[np.int64],
@@ -144,10 +166,40 @@ def _sse_parts(e: FloatArray, pred: FloatArray, nuis: FloatArray | None, train: 
     return r
 
 
+def model_standard_errors(metrics: Mapping[str, Any]) -> dict[str, float]:
+    """The given model's standard error of each parameter a candidate re-estimates
+    (:data:`REESTIMATES`), from its identification metrics (module doc): candidate name -> se in
+    the unit of its summary key. Empty when the metrics lack the figures."""
+    m = metrics.get("inertia")
+    if not isinstance(m, Mapping):
+        return {}
+    try:
+        j, before = float(m["inertia_kgm2"]), float(m["rms_before_nm"])
+        after, n = float(m["rms_after_nm"]), float(m["n_samples"])
+    except (KeyError, TypeError, ValueError):
+        return {}
+    if not (before > 0 and n > 0 and math.isfinite(j * after)):
+        return {}
+    return {"inertia_mismatch": abs(j) * after / before / math.sqrt(n)}
+
+
+def jackknife_se(values: Sequence[float]) -> float:
+    """Grouped (delete-one-group) jackknife standard error of K leave-one-fold-out estimates:
+    ``sqrt((K-1)/K sum (v_k - mean)^2)`` (Efron & Tibshirani 1993, eq. 11.5)."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.size < 2:
+        return math.inf
+    return float(math.sqrt((v.size - 1) / v.size * float(np.sum((v - v.mean()) ** 2))))
+
+
 def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *,
              nuisance: FloatArray | None, options: SelectOptions = SelectOptions(),
-             fit_options: Mapping[str, Mapping[str, Any]] | None = None) -> list[Evidence]:
-    """Evidence for each candidate in ``names`` (sorted: significant first, by gain)."""
+             fit_options: Mapping[str, Mapping[str, Any]] | None = None,
+             model_se: Mapping[str, float] | None = None) -> list[Evidence]:
+    """Evidence for each candidate in ``names`` (sorted: significant first, by gain).
+
+    model_se : the given model's standard errors of the parameters candidates re-estimate
+        (:func:`model_standard_errors`; mode fixed), for the z test of the module doc."""
     fit_options = fit_options or {}
     sig, e = res.sig, res.residual
     fold, block = folds_of(sig.t, options.folds, options.block_s)
@@ -171,6 +223,8 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
         t0 = time.perf_counter()
         cand_r = np.empty(sig.n)
         notes: list[str] = []
+        key = REESTIMATES.get(name)
+        fold_vals: list[float] = []
         try:
             for k in range(options.folds):
                 test = rows & (fold == k)
@@ -180,6 +234,8 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
                     continue
                 p, _ = _fit(cand, res, train, nuisance, fit_options.get(name, {}))
                 cand_r[test] = _sse_parts(e, _predict(cand, p, res), nuisance, train)[test]
+                if key is not None:
+                    fold_vals.append(float(cand.summary(p, sig.config, base)[key]))
             p_all, notes = _fit(cand, res, rows, nuisance, fit_options.get(name, {}))
         except ValueError as err:
             out.append(Evidence(res.axis, name, 0.0, 0.0, [], 0.0, 0.0, 0.0, False,
@@ -187,6 +243,12 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
             continue
         sse_b = float(np.sum(base_r[rows] ** 2))
         sse_c = float(np.sum(cand_r[rows] ** 2))
+        if not math.isfinite(sse_c):
+            out.append(Evidence(res.axis, name, 0.0, 0.0, [], 0.0, 0.0, 0.0, False,
+                                error="the held-out prediction overflows: the candidate is not "
+                                "determined by the fit rows (extrapolated far outside them)",
+                                fit_s=time.perf_counter() - t0))
+            continue
         gain = 1.0 - sse_c / sse_b if sse_b > 0 else 0.0
         fgains = []
         for k in range(options.folds):
@@ -204,9 +266,17 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
         dbic = n * math.log(max(sse1, 1e-300) / max(sse0, 1e-300)) + cand.n_params * math.log(n)
         sig_ok = (gain >= options.min_gain and min(fgains) >= -options.max_fold_loss
                   and sum(g >= options.fold_gain for g in fgains) >= options.min_folds)
+        summary = cand.summary(p_all, sig.config, base)
+        z = None
+        if key is not None:
+            se = math.hypot(float((model_se or {}).get(name, 0.0)), jackknife_se(fold_vals))
+            val = float(summary[key])
+            # no jackknife (< 2 fold fits): untestable; se = 0: exactly determined
+            z = 0.0 if math.isinf(se) else abs(val) / se if se > 0 else 1e300
+            sig_ok = sig_ok and z >= options.min_param_z
         out.append(Evidence(
             res.axis, name, gain, tstat, fgains, dbic, math.sqrt(sse_b / max(n, 1)),
-            math.sqrt(sse_c / max(n, 1)), sig_ok, p_all,
-            cand.summary(p_all, sig.config, base), notes, None, time.perf_counter() - t0))
+            math.sqrt(sse_c / max(n, 1)), sig_ok, p_all, summary, notes, None,
+            time.perf_counter() - t0, z))
     out.sort(key=lambda ev: (not ev.significant, -ev.gain))
     return out

@@ -43,7 +43,12 @@ from spindlewatch.diagnosis.compare import (
 )
 from spindlewatch.diagnosis.locate import locate
 from spindlewatch.diagnosis.report import DiagnosisReport, Finding, reveal_plot
-from spindlewatch.diagnosis.select import SelectOptions, evaluate, nuisance_design
+from spindlewatch.diagnosis.select import (
+    SelectOptions,
+    evaluate,
+    model_standard_errors,
+    nuisance_design,
+)
 from spindlewatch.drive.estimate import (
     check_compatible,
     direct_motor_force,
@@ -153,7 +158,9 @@ def _diagnose(trace: Trace, machine: MachineDescription, base_model: DriveModel 
                 break
             nuis = nuisance_design(res, fixed, inertia=mode == "refit")
             evs = evaluate(res, fixed, offer, nuisance=nuis, options=select,
-                           fit_options=fit_options(res, fixed))
+                           fit_options=fit_options(res, fixed),
+                           model_se=model_standard_errors(am.metrics) if mode == "fixed"
+                           else None)
             best = evs[0] if evs and evs[0].significant else None
             step = {"axis": a, "step": k, "gap_record_nm": res.gap_nm,
                     "chosen": best.name if best else None,
