@@ -90,7 +90,8 @@ def case01(machines: tuple[MachineDescription, MachineDescription]) -> dict[str,
     _, m1 = machines
     pl = _plant(m1, 7005, 0.1)
     tr = air_trace(m1, pl, 7005)
-    return {"m1": m1, "plant": pl, "base": refit_axis(tr, m1, "x", ["friction", "inertia"]),
+    return {"m1": m1, "plant": pl, "trace": tr,
+            "base": refit_axis(tr, m1, "x", ["friction", "inertia"]),
             "chain": refit_axis(tr, m1, "x", CHAIN),
             "proc": x_only(process_trace(m1, pl, 7008))}
 
@@ -180,3 +181,30 @@ def test_catch_during_acceleration_carries_the_missing_momentum(case01: dict[str
     m_imp = np.array([mod[s].sum() for s in w]) / FS
     l_imp = np.array([left[s].sum() for s in w]) / FS
     assert float(np.abs(m_imp - l_imp).sum()) <= 0.6 * float(np.abs(l_imp).sum())
+
+
+def test_backlash_chain_chunks_exactly_and_survives_json(case01: dict[str, Any]) -> None:
+    """The chain with the backlash module, its sign-width correction switched on (as in a
+    selection fold or a fixed given model: c_s = the friction's c1 at v_s = 0.1 against
+    v_0 = 0.025 mm/s), keeps the chunking contract (a chunk with the warm-up prepended equals
+    the whole-trace estimate to 1e-9 N: the closed-loop speed v_m starts from rest like a_m)
+    and survives the model's JSON round trip."""
+    from spindlewatch.drive.estimate import WARMUP_SAMPLES, estimate
+    from spindlewatch.drive.model import DriveModel
+
+    m1, tr, chain = case01["m1"], case01["trace"], dict(case01["chain"])
+    rh = dataclasses.replace(chain["reversal_hysteresis"], sign_speed_mm_s=0.1,
+                             base_sign_speed_mm_s=0.025,
+                             sign_coef_nm=chain["friction"].coulomb_nm)
+    assert rh.has_sign_correction
+    chain["reversal_hysteresis"] = rh
+    model = DriveModel.from_json(_model(chain, m1.name).to_json())
+    assert model.axes["x"].effects["reversal_hysteresis"] == rh
+    whole = estimate(tr, m1, model).force_n["x"]
+    w = WARMUP_SAMPLES(tr.fs)
+    a = w + 300
+    part = estimate(tr.slice(a - w, tr.n), m1, model).force_n["x"][w:]
+    np.testing.assert_allclose(part, whole[a:], atol=1e-9)
+    sig = AxisSignals.from_trace(tr, "x", m1.axes["x"], fs=FS)
+    corr = rh.predict(sig) - dataclasses.replace(rh, sign_coef_nm=0.0).predict(sig)
+    assert float(np.abs(corr).max()) > 0.05  # the correction is there (~c1 near zero speed)

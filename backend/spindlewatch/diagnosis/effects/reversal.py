@@ -20,7 +20,13 @@ speed times an impulse response h(tau) of the closed loop, tau the time since th
     tau_H = G(n) (A sgn(v_set) + r_m (J_g a_m[n] + J_l (a_m[n] - a_m[n-1])))
             + v_c h(tau_n),   h(tau) = sum_m h_m phi_m(tau)                            [N*m]
 
-G the gap phase; a_m the closed-loop model acceleration of the basic inertia module
+G the gap phase; v_c the contact speed: the drive's speed at the contact, v_m(t_c) = G(s) v_set
+(the closed-loop model speed of the basic inertia module; with motor-side feedback the motor
+follows the setpoint through the same G). In a catch at constant speed v_m = v_set; in a catch
+during the acceleration (every reversal of a milling program) v_m < v_set, and the basic term
+J a_m has already delivered J r v_m of the load's momentum, which the gap-phase term J_g a_m
+takes back: with the setpoint speed the impulse v_c h was 2-4x too large there and cost 3-9 %
+of the 1 Hz milling-force error. a_m the closed-loop model acceleration of the basic inertia module
 (drive.effects.inertia: the setpoint acceleration through G(s), identified from the same speed
 tracking, so the same a_m), r_m = 2 pi i / p [rad/mm]: the basic module's a_m is the LOAD's
 speed response (identified from the load-side position), and in the gap the load stands still,
@@ -37,6 +43,28 @@ Evidence reported besides: the lost motion from the position lag (setpoint minus
 at constant speed, ``lag = s_dir (b/2 + F/k) + c v + e0``; ``gap_um`` = 2 x its direction part,
 valid for motor-side feedback; F/k the elastic deflection, ~1 um here) and the median setpoint
 travel from the reversal to the contact (``extent_mm``).
+
+**Friction sign width, profiled with the gap model.** The friction's s(v) = tanh(v / v_eps)
+acts in the same reversal region. With backlash the load stands in the gap at rest, its position
+reads exactly constant, and the basic fit's v_eps falls to the speed resolution q fs
+(drive.effects.friction.sign_speed_from_noise; 0.025 mm/s at 0.1 um / 250 Hz, plant 0.1): the
+Coulomb term then turns far too sharply whenever the load passes zero speed, the main part of the
+basic model's 1 Hz milling-force error on a backlash plant. The air-cut residual of the basic
+model hardly sees v_eps (the gap-phase torque dominates the reversal region); once the gap model
+takes that torque it does. In the backlash structure, with v_0 the friction's width (option
+``friction_sign_speed_mm_s``, default the basic fit's estimate on this trace)::
+
+    target ~ [D, N] + c_s (tanh(v/v_s) - tanh(v/v_0)),   c_s = level of the friction's own
+                                                        torque on that change (~ c1)
+
+v_s is chosen on the blocked cross-validated SSE of the fit rows (4 s blocks in 5 folds, as the
+selection; log grid 0.005-0.5 mm/s, ratio 1.26, refined 7 points between the best's
+neighbours), kept when it lowers that SSE by >= 1 %. ``diagnosis.augment.refit_axis`` then
+re-identifies the chain with v_s written into the friction (``fit_friction`` option
+``sign_speed_mm_s``) and the profile off; predict adds the correction itself only while the
+friction still has v_0 (selection folds, a fixed given model). So the force improvement of a
+diagnosed backlash model comes mainly THROUGH THE FRICTION'S SIGN WIDTH, which the backlash
+model makes identifiable; the gap model's own share is a few per cent (docs/diagnosis.md).
 
 **travel** (``mode = "travel"``): ``tau_H = A s_dir exp(-(d/d0)^q)``, d the setpoint travel since
 the last reversal [mm]: q = 1 Dahl's pre-sliding law (friction builds up exponentially over the
