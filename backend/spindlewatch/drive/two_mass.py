@@ -187,3 +187,259 @@ def two_mass_from_air_cut(motor_force_n: FloatArray, pos_mm: FloatArray, moving:
                          "transmission resonance at >= 1 kHz")
     m_m, m_l = setpoint_share * m_tot, (1.0 - setpoint_share) * m_tot
     return TwoMassParams(float(m_m), float(m_l), float(np.sqrt(m_l / c2) / (2.0 * np.pi)))
+
+
+# --------------------------------------------------------------------------------------------
+# Mechanical frequency response from the air cut's chirp, estimated in CLOSED LOOP
+# --------------------------------------------------------------------------------------------
+
+FRF_MIN_HZ = 10.0
+"""Lowest frequency the FRF fit considers [Hz] (below it the chirp moves the axis by tens of
+um and sliding friction, not the mechanics, dominates the torque)."""
+FRF_BAND_LOW_SHARE = 0.3
+"""The fit band starts at this share of the highest coherently excited frequency f_hi [-]."""
+FRF_BAND_HIGH_SHARE = 0.95
+FRF_MIN_COHERENCE = 0.1
+"""Bins below this coherence are left out of the fit [-] (a chirp dwells ~1 s per octave, so a
+Welch estimate averages few segments per bin: coherence is a weight, not a band detector)."""
+FRF_MIN_EXCITATION = 1e-2
+FRF_COHERENCE_CAP = 0.5
+"""The excited band: instrument PSD >= this share of its maximum above FRF_MIN_HZ [-]."""
+TWO_MASS_COST_RATIO = 0.2
+"""The two-mass model is selected only where its weighted misfit is at most this share of the
+rigid model's [-]."""
+TWO_MASS_RESONANCE_SHARE = 0.9
+"""... and its resonance f_0 lies inside the fit band, below this share of f_hi [-]: a resonance
+the chirp did not pass through is an extrapolation (the stiff axis must come out rigid)."""
+
+
+@dataclass(frozen=True)
+class FrfFit:
+    """Outcome of :func:`identify_frf` in the units of the given force and acceleration.
+
+    model : "rigid" or "two-mass" (the selected one); total_mass : m_tot (given, from the rigid
+    inertia fit) [force per acceleration]; motor_share : beta = m_M / m_tot [-] (0 when rigid);
+    antiresonance_hz : f_z = sqrt(k / m_M) / 2 pi [Hz] (0 when rigid); resonance_hz :
+    f_0 = sqrt(k (1/m_M + 1/m_L)) / 2 pi of the two-mass fit [Hz]; zeta_z : d / (2 sqrt(k m_M))
+    [-]; tau_s : d / k [s]; band_hz : the fitted band [Hz]; cost_rigid, cost_two_mass : mean
+    coherence-weighted squared relative misfit per frequency bin of each model [-];
+    reason : why the model was selected, in words."""
+
+    model: str
+    total_mass: float
+    motor_share: float
+    antiresonance_hz: float
+    resonance_hz: float
+    zeta_z: float
+    tau_s: float
+    band_hz: tuple[float, float]
+    cost_rigid: float
+    cost_two_mass: float
+    reason: str
+
+
+def excitation_window(pos_set_mm: FloatArray, fs: float, min_hz: float = FRF_MIN_HZ
+                      ) -> slice | None:
+    """The longest run of samples where the SETPOINT carries content above ``min_hz`` [Hz]
+    (a chirp/PRBS test signal; jerk-limited moves carry next to none): zero-phase 4th-order
+    Butterworth high-pass of the setpoint's second difference, its 0.25 s moving RMS above 5 %
+    of its maximum, widened by 0.25 s each side. None when no such run of >= 2 s exists."""
+    x = np.asarray(pos_set_mm, np.float64)
+    if x.size < int(4 * fs) or min_hz >= 0.45 * fs:
+        return None
+    a = np.zeros_like(x)
+    a[1:-1] = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    hp = sosfiltfilt(butter(4, min_hz, btype="high", fs=fs, output="sos"), a)
+    from scipy.ndimage import uniform_filter1d
+
+    ms = uniform_filter1d(hp * hp, max(int(0.25 * fs), 1))
+    on = ms > 0.0025 * float(np.max(ms)) if np.max(ms) > 0 else np.zeros(x.size, bool)
+    if not on.any():
+        return None
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+    starts, stops = edges[::2], edges[1::2]
+    k = int(np.argmax(stops - starts))
+    pad = int(0.25 * fs)
+    i0, i1 = max(int(starts[k]) - pad, 0), min(int(stops[k]) + pad, x.size)
+    if i1 - i0 < int(2.0 * fs):
+        return None
+    return slice(i0, i1)
+
+
+def closed_loop_frf(instrument: FloatArray, force: FloatArray, accel: FloatArray, fs: float,
+                    nperseg: int) -> tuple[FloatArray, ComplexArray, FloatArray, FloatArray]:
+    """(f [Hz], H = S_ra / S_rF [accel per force], coherence [-], S_rr) of the plant from the
+    motor force to the load acceleration, with the setpoint-derived ``instrument`` r:
+
+        H(w) = S_{r,a}(w) / S_{r,F}(w)       (Welch cross-spectra, Hann, 50 % overlap)
+
+    In the closed loop the force responds to the measurement noise and to every disturbance
+    through the controller, so the plain S_{F,a}/S_{F,F} is biased towards the inverse
+    controller; the setpoint is uncorrelated with those and both cross-spectra carry the same
+    loop sensitivity, which cancels (instrumental-variable / "indirect" closed-loop estimate,
+    Ljung 1999, System Identification, sec. 13.5). coherence : min of |S_rF|^2/(S_rr S_FF) and
+    |S_ra|^2/(S_rr S_aa)."""
+    from scipy.signal import csd, welch
+
+    f, s_ra = csd(instrument, accel, fs=fs, nperseg=nperseg)
+    _, s_rf = csd(instrument, force, fs=fs, nperseg=nperseg)
+    _, s_rr = welch(instrument, fs=fs, nperseg=nperseg)
+    _, s_ff = welch(force, fs=fs, nperseg=nperseg)
+    _, s_aa = welch(accel, fs=fs, nperseg=nperseg)
+    tiny = 1e-300
+    h = s_ra / np.where(np.abs(s_rf) > tiny, s_rf, tiny)
+    coh = np.minimum(np.abs(s_rf) ** 2 / np.maximum(s_rr * s_ff, tiny),
+                     np.abs(s_ra) ** 2 / np.maximum(s_rr * s_aa, tiny))
+    return (np.asarray(f, np.float64), np.asarray(h, np.complex128),
+            np.asarray(coh, np.float64), np.asarray(s_rr, np.float64))
+
+
+def two_mass_accel_per_force(s: ComplexArray, m_tot: float, beta: float, k: float, d: float,
+                             k_l: float, b_l: float) -> ComplexArray:
+    """a_L / F_m of the two-mass axis with a linear load-side friction k_L + b_L s [accel/force]:
+
+        F_m = m_M s^2 x_M + K (x_M - x_L),  K (x_M - x_L) = Z_L x_L,
+        K = k + d s,  Z_L = m_L s^2 + b_L s + k_L
+        =>  a_L / F_m = s^2 K / (m_M s^2 (K + Z_L) + Z_L K)
+
+    (k_L, b_L: the pre-sliding bristles of the guideway friction at the chirp's um amplitudes,
+    Canudas de Wit et al. 1995; a nuisance of the fit). k_L = b_L = d = 0 gives
+    (ds + k)/(m_M m_L s^2 + m_tot (ds + k)) times s^2 / s^2, the plain two-mass form."""
+    m_m, m_l = beta * m_tot, (1.0 - beta) * m_tot
+    kk = k + d * s
+    zl = m_l * s * s + b_l * s + k_l
+    return np.asarray(s * s * kk / (m_m * s * s * (kk + zl) + zl * kk), np.complex128)
+
+
+def rigid_accel_per_force(s: ComplexArray, m_tot: float, k_l: float, b_l: float
+                          ) -> ComplexArray:
+    """a_L / F_m of the rigid axis with the same load-side friction: s^2 / (m s^2 + b s + k)."""
+    return np.asarray(s * s / (m_tot * s * s + b_l * s + k_l), np.complex128)
+
+
+def fit_frf(f: FloatArray, h: ComplexArray, coh: FloatArray, total_mass: float,
+            band_hz: tuple[float, float]) -> FrfFit:
+    """Fit the rigid and the two-mass model (:func:`two_mass_accel_per_force`) to the measured
+    FRF on ``band_hz`` (bins with coherence >= FRF_MIN_COHERENCE) and select one.
+
+    Misfit: relative complex error |H - H_model| / |H_model| weighted by the coherence's
+    signal-to-noise ratio coh / (1 - coh) (the variance of a Welch FRF estimate scales as
+    (1 - coh) / coh, Bendat & Piersol 2010, eq. 9.90), mean over the bins. The total mass is
+    held at ``total_mass`` (the rigid-body inertia from the moves, better determined than any
+    FRF level). Two-mass parameters beta, k, d and the friction nuisance k_L, b_L by bounded
+    least squares from a grid of starts (f_z 0.2 ... 6 f_hi, beta 0.2/0.5/0.8). Selection: the
+    two-mass model where its misfit is <= TWO_MASS_COST_RATIO of the rigid one AND its resonance
+    f_0 lies inside the band below TWO_MASS_RESONANCE_SHARE f_hi; rigid otherwise."""
+    sel = (f >= band_hz[0]) & (f <= band_hz[1]) & (coh >= FRF_MIN_COHERENCE) & np.isfinite(h)
+    n = int(sel.sum())
+    nan = float("nan")
+    if n < 8:
+        return FrfFit("rigid", total_mass, 0.0, 0.0, nan, nan, 0.0, band_hz, nan, nan,
+                      f"only {n} coherent FRF bins in {band_hz[0]:.0f}-{band_hz[1]:.0f} Hz "
+                      "(need 8): no compliance test, rigid")
+    fb, hb = f[sel], h[sel]
+    c = np.clip(coh[sel], 0.0, FRF_COHERENCE_CAP)
+    w = np.sqrt(c / (1.0 - c))
+    s = np.asarray(2j * np.pi * fb, np.complex128)
+    m = total_mass
+    wref = 2.0 * np.pi * band_hz[1]
+
+    def resid(hm: ComplexArray) -> FloatArray:
+        r = (hb - hm) / np.abs(hm) * w
+        return np.concatenate([r.real, r.imag])
+
+    # friction nuisance scaled to the mass: k_L = m (2 pi f_hi)^2 q_k, b_L = m 2 pi f_hi q_b
+    def r_rigid(x: FloatArray) -> FloatArray:
+        return resid(rigid_accel_per_force(s, m, m * wref ** 2 * x[0], m * wref * x[1]))
+
+    sr = least_squares(r_rigid, np.array([0.01, 0.1]), bounds=([-1.0, 0.0], [10.0, 10.0]),
+                       x_scale="jac")
+    cost_r = float(2.0 * sr.cost / n)
+
+    def r_two(x: FloatArray) -> FloatArray:
+        k = float(np.exp(x[1])) * m * wref ** 2
+        return resid(two_mass_accel_per_force(s, m, x[0], k, x[2] * k / wref,
+                                              m * wref ** 2 * x[3], m * wref * x[4]))
+
+    best = None
+    for fz_share in (0.2, 0.4, 0.75, 1.5, 3.0, 6.0):
+        for beta in (0.2, 0.5, 0.8):
+            k0 = beta * (fz_share * 2.0 * np.pi * band_hz[1]) ** 2 / wref ** 2
+            x0 = np.array([beta, np.log(k0), 0.01, 0.01, 0.1])
+            sol = least_squares(r_two, x0, bounds=([0.02, np.log(1e-3), 0.0, -1.0, 0.0],
+                                                   [0.98, np.log(1e4), 10.0, 10.0, 10.0]),
+                                x_scale="jac")
+            if best is None or sol.cost < best.cost:
+                best = sol
+    assert best is not None
+    beta, k = float(best.x[0]), float(np.exp(best.x[1])) * m * wref ** 2
+    d = float(best.x[2]) * k / wref
+    m_m, m_l = beta * m, (1.0 - beta) * m
+    fz = float(np.sqrt(k / m_m) / (2.0 * np.pi))
+    f0 = float(np.sqrt(k * (1.0 / m_m + 1.0 / m_l)) / (2.0 * np.pi))
+    zeta = float(d / (2.0 * np.sqrt(k * m_m)))
+    cost_2 = float(2.0 * best.cost / n)
+    f_hi = band_hz[1] / FRF_BAND_HIGH_SHARE
+    band_txt = f"{band_hz[0]:.0f}-{band_hz[1]:.0f} Hz"
+    if cost_2 > TWO_MASS_COST_RATIO * cost_r:
+        why = (f"two-mass misfit {cost_2:.3g} not below {TWO_MASS_COST_RATIO:g} x the rigid "
+               f"{cost_r:.3g} on {band_txt}: rigid")
+    elif not band_hz[0] <= f0 <= TWO_MASS_RESONANCE_SHARE * f_hi:
+        why = (f"two-mass resonance {f0:.0f} Hz outside the excited band {band_txt} (f_hi "
+               f"{f_hi:.0f} Hz): rigid (record a chirp beyond the resonance to resolve it)")
+    else:
+        return FrfFit("two-mass", m, beta, fz, f0, zeta, d / k, band_hz, cost_r, cost_2,
+                      f"two-mass misfit {cost_2:.3g} against rigid {cost_r:.3g} on {band_txt}, "
+                      f"resonance {f0:.0f} Hz inside it")
+    return FrfFit("rigid", m, 0.0, 0.0, f0, zeta, 0.0, band_hz, cost_r, cost_2, why)
+
+
+def identify_frf(pos_set_mm: FloatArray, pos_mm: FloatArray, force: FloatArray, fs: float,
+                 total_mass: float) -> FrfFit | None:
+    """Closed-loop FRF of the axis from its chirp segment (:func:`excitation_window`) and the
+    rigid / two-mass selection (:func:`fit_frf`); None when the trace has no test signal.
+
+    pos_set_mm, pos_mm : setpoint and actual load position [mm]; force : motor force or torque
+    (raw, friction included: the fit carries it as the load-side nuisance); total_mass : the
+    rigid inertia in the same force units per mm/s^2. Accelerations: central second
+    differences, the load's divided by their gain (sin(wT/2) / (wT/2))^2 (the instrument's own
+    filter cancels in the ratio). Welch segments of 2^ceil(log2(fs / 5 Hz)) samples (at most
+    an eighth of the window): ~5 Hz resolution. The fit band runs from
+    max(FRF_MIN_HZ, 0.3 f_hi) to 0.95 f_hi, f_hi the top of the contiguous excited band
+    (instrument PSD >= FRF_MIN_EXCITATION of its maximum above FRF_MIN_HZ)."""
+    win = excitation_window(pos_set_mm, fs)
+    if win is None:
+        return None
+    xs = np.asarray(pos_set_mm, np.float64)[win]
+    xl = np.asarray(pos_mm, np.float64)[win]
+    fr = np.asarray(force, np.float64)[win]
+
+    def acc2(x: FloatArray) -> FloatArray:
+        a = np.zeros_like(x)
+        a[1:-1] = (x[2:] - 2.0 * x[1:-1] + x[:-2]) * fs * fs
+        return a
+
+    n = xs.size
+    nper = int(2 ** np.ceil(np.log2(fs / 5.0)))
+    while nper > 64 and nper > n // 8:
+        nper //= 2
+    f, h, coh, srr = closed_loop_frf(acc2(xs), fr, acc2(xl), fs, nper)
+    half = np.pi * f / fs
+    sinc2 = np.where(half > 0, (np.sin(half) / np.where(half > 0, half, 1.0)) ** 2, 1.0)
+    h = h / sinc2
+    above = f >= FRF_MIN_HZ
+    if not above.any():
+        return None
+    exc = above & (srr >= FRF_MIN_EXCITATION * float(np.max(srr[above])))
+    idx = np.flatnonzero(above)
+    top = None
+    for i in idx:  # the contiguous excited run from FRF_MIN_HZ up (a 1-bin dip tolerated)
+        if exc[i] or (i + 1 < f.size and exc[i + 1]):
+            top = i
+        else:
+            break
+    if top is None:
+        return None
+    f_hi = float(f[top])
+    band = (max(FRF_MIN_HZ, FRF_BAND_LOW_SHARE * f_hi), FRF_BAND_HIGH_SHARE * f_hi)
+    return fit_frf(f, h, coh, total_mass, band)

@@ -51,18 +51,45 @@ rule. The mode is chosen by identification only where it explains the air cut's 
 >= 5 % better than the causal mode; it needs the next 2 samples (the chunking contract's
 LOOKAHEAD_SAMPLES in drive/estimate.py); beyond a trace's end the position is continued by the
 quadratic through its last three samples, so the last 2 samples get the causal acceleration.
+
+Two-mass mode (``antiresonance_hz > 0``, with the time-aligned acceleration). A compliant screw
+(motor side m_M, load m_L, spring k + d s; load position measured) obeys
+F_m = m_M a_M + F_s and m_L a_L = F_s - F, so with x_M eliminated
+
+    F_s = G^-1 (F_m - m_M a_L),   G^-1(s) = w_z^2 (1 + s tau) / (s^2 + 2 zeta_r w_z s + w_z^2),
+    F   = F_s - m_L a_L,          w_z = sqrt(k / m_M), tau = d / k                     (*)
+
+(drive/two_mass.py module doc, in time instead of per harmonic). In chain units: u = r +
+tau_a,set is the motor torque net of friction, ripple and gravity (r the running residual),
+J_M = beta_2 J_al, J_L = (1 - beta_2) J_al, and
+
+    tau_p = G^-1 (u - J_M a_al) - J_L a_al,   tau_t = r - tau_p                      [N*m]
+
+G^-1 is the motor mass resonating on the spring against the held load: causal, discretised by
+Tustin prewarped at w_z (exact antiresonance frequency, no delay), started in the steady state
+of its first input. Regularisation: zeta_r = max(zeta_fit, ZETA_MIN = 0.1), i.e. at most
+1 / (2 zeta_r) = 5x amplification at w_z, where the motor torque carries no information about
+the load force; the fitted zeta (0.07 on the example plant) would amplify 7x an antiresonance
+the chirp identifies only to ~15 % (below). Where the tooth frequency lies above w_z the speed
+loop holds the motor and only m_L a_L belongs to the load: (*) subtracts just that, where the
+rigid inverse subtracted the whole mass (the over-correction at 120-160 Hz, docs/drive.md).
+Identified only where the closed-loop FRF of the air cut's chirp selects the two-mass model
+(``two_mass.identify_frf``: resonance inside the excited band, misfit <= 0.2 x the rigid
+one), and only on top of the time-aligned mode (the phase of the load acceleration matters as
+much as its size there). Measured (2.5 kHz, examples/dmc850v, identification seed 202): X f_z
+106 Hz against the plant's 92 Hz, beta_2 0.49 against 0.50; the 100x stiffer plant: rigid.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import ClassVar
 
 import numpy as np
 import numpy.typing as npt
-from scipy.signal import butter, filtfilt, lfilter
+from scipy.signal import bilinear, butter, filtfilt, lfilter, lfilter_zi
 
 from spindlewatch.drive.effects.base import (
     ChainContext,
@@ -80,6 +107,10 @@ LOOKAHEAD = 2
 ALIGNED_PAST = 6
 ALIGNED_BAND = 0.168
 ALIGNED_NOISE_WEIGHT = 0.03
+ZETA_MIN = 0.1
+"""Least damping of the two-mode inverse G^-1 at the antiresonance [-] (regularisation)."""
+MIN_ANTIRESONANCE_HZ = 5.0
+"""Lowest admissible antiresonance [Hz] (bounds the memory of G^-1)."""
 
 
 @lru_cache(maxsize=4)
@@ -129,6 +160,16 @@ def aligned_accel(x: FloatArray, fs: float, lookahead: int = LOOKAHEAD) -> Float
     return np.asarray(np.convolve(xp, g, mode="valid") * (fs * fs), dtype=np.float64)
 
 
+def _inverse_g_coeffs(wz: float, zeta: float, tau: float, fs: float
+                      ) -> tuple[FloatArray, FloatArray]:
+    """(b, a) of w_z^2 (1 + s tau) / (s^2 + 2 zeta w_z s + w_z^2) by Tustin prewarped at w_z:
+    s = K (1 - z^-1) / (1 + z^-1), K = w_z / tan(w_z / (2 fs)) (scipy's bilinear with
+    fs' = K / 2)."""
+    k = wz / math.tan(wz / (2.0 * fs))
+    b, a = bilinear([wz * wz * tau, wz * wz], [1.0, 2.0 * zeta * wz, wz * wz], fs=0.5 * k)
+    return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64)
+
+
 def _lagged(x: FloatArray, n_taps: int) -> FloatArray:
     cols = [x]
     for k in range(1, n_taps):
@@ -150,16 +191,57 @@ class TransferParams:
     setpoint_share : beta, the part of the inertia torque that follows the setpoint model
     (the motor side, held by the speed loop) rather than the measured load motion [-];
     lookahead_samples : 0 the causal mode (H(z) on the backward second difference, LP_fc),
-    2 the time-aligned mode (taps[0] = J_al on ``aligned_accel``, no LP) [-]."""
+    2 the time-aligned mode (taps[0] = J_al on ``aligned_accel``, no LP) [-];
+    two-mass mode (module doc, needs lookahead 2): antiresonance_hz f_z [Hz] (0: rigid, the
+    default, so model files written before it load unchanged), motor_share beta_2 = m_M / m_tot
+    [-], zeta_z : zeta_r of G^-1 [-] (>= ZETA_MIN), tau_s : d / k [s]."""
 
     name: ClassVar[str] = "transfer"
-    # Butterworth at fc >= 6 Hz: decay rate 0.707*2*pi*6 = 26.7 1/s -> 1e-12 within 1.1 s
-    warmup_s: ClassVar[float] = 1.1
+    # Butterworth at fc >= 6 Hz: decay rate 0.707*2*pi*6 = 26.7 1/s -> 1e-12 within 1.1 s;
+    # G^-1 decays as exp(-zeta w_z t): ln(1e12) / (0.1 * 2 pi * 5 Hz) = 8.8 s at the bounds
+    max_warmup_s: ClassVar[float] = 1.1 + 8.8
 
     taps_nm_per_mm_s2: tuple[float, ...]
     cutoff_hz: float
     setpoint_share: float = 0.0
     lookahead_samples: int = 0
+    antiresonance_hz: float = 0.0
+    motor_share: float = 0.0
+    zeta_z: float = ZETA_MIN
+    tau_s: float = 0.0
+
+    @property
+    def two_mass(self) -> bool:
+        """True in the two-mass mode (module doc)."""
+        return self.antiresonance_hz > 0.0 and self.lookahead_samples > 0
+
+    @property
+    def warmup_s(self) -> float:
+        """Memory [s]: 1.1 (the causal mode's Butterworth; the aligned FIR needs 6 samples),
+        plus ln(1e12) / (zeta_r w_z) for G^-1 in the two-mass mode (its zero-input decay)."""
+        if not self.two_mass:
+            return 1.1
+        self._check_two_mass()
+        zeta = max(self.zeta_z, ZETA_MIN)
+        return 1.1 + math.log(1e12) / (zeta * 2.0 * math.pi * self.antiresonance_hz)
+
+    def _check_two_mass(self) -> None:
+        if self.antiresonance_hz < MIN_ANTIRESONANCE_HZ or not 0.0 < self.motor_share < 1.0:
+            raise ValueError(f"transfer two-mass mode: antiresonance {self.antiresonance_hz:g} Hz "
+                             f"(>= {MIN_ANTIRESONANCE_HZ:g}) and motor share "
+                             f"{self.motor_share:g} (0 < beta < 1) out of range; re-identify")
+
+    def inverse_g(self, x: FloatArray, fs: float) -> FloatArray:
+        """G^-1 applied to ``x`` (module doc): Tustin prewarped at w_z, steady initial state
+        for x[0] [unit of x]. Needs w_z < pi fs (below Nyquist)."""
+        wz = 2.0 * math.pi * self.antiresonance_hz
+        if wz >= math.pi * fs or x.size == 0:
+            raise ValueError(f"transfer two-mass mode: antiresonance {self.antiresonance_hz:g} "
+                             f"Hz is not below the Nyquist frequency {fs / 2:g} Hz")
+        zeta = max(self.zeta_z, ZETA_MIN)
+        b, a = _inverse_g_coeffs(wz, zeta, self.tau_s, fs)
+        zi = lfilter_zi(b, a) * x[0]
+        return np.asarray(lfilter(b, a, x, zi=zi)[0], dtype=np.float64)
 
     def measured_inertia_torque(self, sig: AxisSignals) -> FloatArray:
         """H(z) a_act, or J_al a_al in the time-aligned mode [N*m]."""
@@ -175,10 +257,23 @@ class TransferParams:
         return np.asarray(y, dtype=np.float64)
 
     def predict(self, sig: AxisSignals, ctx: ChainContext | None = None) -> FloatArray:
-        """tau_t [N*m] (module doc); tau_a,set from ``ctx.components['inertia']`` if present."""
+        """tau_t [N*m] (module doc); tau_a,set from ``ctx.components['inertia']`` if present;
+        the two-mass mode needs the running residual (``ctx``)."""
         set_inertia = np.zeros(sig.n)
         if ctx is not None and "inertia" in ctx.components:
             set_inertia = np.asarray(ctx.components["inertia"])
+        if self.two_mass:
+            if ctx is None:
+                raise ValueError("transfer two-mass mode needs the chain's running residual "
+                                 "(ChainContext)")
+            self._check_two_mass()
+            j = self.taps_nm_per_mm_s2[0]
+            jm = self.motor_share * j
+            a = aligned_accel(sig.pos_mm, sig.fs, self.lookahead_samples)
+            r = np.asarray(ctx.residual, dtype=np.float64)
+            u = r + set_inertia
+            tau_p = self.inverse_g(u - jm * a, sig.fs) - (j - jm) * a
+            return np.asarray(r - tau_p, dtype=np.float64)
         corr = self.measured_inertia_torque(sig) + (self.setpoint_share - 1.0) * set_inertia
         if self.lookahead_samples:
             return corr
@@ -255,16 +350,57 @@ def fit_transfer(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitt
                          f"moving residual below 0.1 fs {r_a:.4g} N*m against {r_c:.4g} N*m "
                          "causal")
             p, after, beta = pa, after_a, pa.setpoint_share
+    frf_q: dict[str, float] = {}
+    if p.lookahead_samples and fctx.options.get("two_mass", True):
+        p, frf_q = _fit_two_mass_mode(sig, p, notes)
     q = {"inertia_kgm2": p.inertia_nm_per_mm_s2 / sig.config.motor_rad_per_mm,
          "setpoint_share": beta, "cutoff_hz": float(chosen),
          "lookahead_samples": float(p.lookahead_samples), "torque_noise_nm": noise_tau,
          "rms_before_nm": rms(target[moving]), "rms_after_nm": rms(after[moving]),
-         "n_samples": float(moving.sum())}
+         "n_samples": float(moving.sum()), **frf_q}
     if chosen < cands[0] and not p.lookahead_samples:
         notes.append(f"position noise on {axis}: measured-motion inverse regularised at "
                      f"{chosen:.0f} Hz (not {cands[0]:.0f} Hz); above it the setpoint inertia "
                      "model alone corrects acceleration")
     return Fitted(p, q, notes)
+
+
+def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str]
+                       ) -> tuple[TransferParams, dict[str, float]]:
+    """The two-mass mode on top of the time-aligned one where the closed-loop FRF of the air
+    cut's chirp selects it (``two_mass.identify_frf`` on the raw torque, total inertia J_al);
+    else ``p`` unchanged. Returns the params and the FRF figures for the fit quality."""
+    from spindlewatch.drive.two_mass import identify_frf
+
+    axis = sig.axis.upper()
+    j = p.taps_nm_per_mm_s2[0]
+    if p.setpoint_share != 0.0:
+        notes.append(f"transmission on {axis}: the time-aligned mode splits the inertia "
+                     f"(setpoint share {p.setpoint_share:.2f}), so J_al is not the whole moved "
+                     "mass: two-mass mode not tested, rigid inverse")
+        return p, {}
+    fit = identify_frf(sig.pos_set_mm, sig.pos_mm, sig.torque_nm, sig.fs, j)
+    if fit is None:
+        notes.append(f"no chirp/PRBS segment on {axis} (setpoint content above 10 Hz for >= 2 s):"
+                     " transmission compliance not tested, rigid inverse")
+        return p, {}
+    q = {"frf_two_mass": float(fit.model == "two-mass"),
+         "frf_antiresonance_hz": fit.antiresonance_hz, "frf_resonance_hz": fit.resonance_hz,
+         "frf_motor_share": fit.motor_share, "frf_zeta": fit.zeta_z,
+         "frf_band_low_hz": fit.band_hz[0], "frf_band_high_hz": fit.band_hz[1],
+         "frf_cost_rigid": fit.cost_rigid, "frf_cost_two_mass": fit.cost_two_mass}
+    if fit.model != "two-mass":
+        notes.append(f"transmission on {axis}: {fit.reason}")
+        return p, q
+    if fit.antiresonance_hz < MIN_ANTIRESONANCE_HZ or fit.antiresonance_hz >= 0.45 * sig.fs:
+        notes.append(f"transmission on {axis}: two-mass antiresonance {fit.antiresonance_hz:.0f}"
+                     f" Hz outside {MIN_ANTIRESONANCE_HZ:g} Hz ... 0.45 fs: rigid inverse kept")
+        return p, q
+    notes.append(f"two-mass transmission on {axis}: f_z {fit.antiresonance_hz:.1f} Hz, f_0 "
+                 f"{fit.resonance_hz:.1f} Hz, motor share {fit.motor_share:.2f} ({fit.reason}); "
+                 f"inverse regularised at zeta {max(fit.zeta_z, ZETA_MIN):.2f}")
+    return replace(p, antiresonance_hz=fit.antiresonance_hz, motor_share=fit.motor_share,
+                   zeta_z=max(fit.zeta_z, ZETA_MIN), tau_s=fit.tau_s), q
 
 
 def _zp(x: FloatArray, fs: float) -> FloatArray:

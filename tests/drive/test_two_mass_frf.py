@@ -1,0 +1,312 @@
+"""Closed-loop FRF identification and the transfer stage's two-mass mode (drive/two_mass.py,
+drive/effects/transfer.py).
+
+Truth: a LINEAR two-mass axis (motor m_M, screw k + d s, load m_L, load position measured) in a
+P position / PI speed cascade, simulated exactly (zero-order hold at 20 kHz, scipy's
+cont2discrete + dlsim) and recorded at 2.5 kHz. Its mechanical transfer function from motor
+force to load acceleration is known in closed form,
+a_L / F_m = (d s + k) / (m_M m_L s^2 + m_tot (d s + k)), and so is the load force a process
+force F puts on it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.signal import cont2discrete, dlsim
+
+from spindlewatch.drive.effects.base import ChainContext, params_from_dict, params_to_dict
+from spindlewatch.drive.effects.transfer import ZETA_MIN, TransferParams
+from spindlewatch.drive.estimate import estimate, model_lookahead_samples, model_warmup_samples
+from spindlewatch.drive.model import AxisModel, DriveModel
+from spindlewatch.drive.signals import AxisSignals
+from spindlewatch.drive.two_mass import (
+    closed_loop_frf,
+    excitation_window,
+    identify_frf,
+    two_mass_accel_per_force,
+)
+from spindlewatch.machine import AxisConfig, MachineDescription
+from spindlewatch.traces.trace import AxisTrace, Trace
+
+FS = 2500.0
+SUB = 8  # 20 kHz simulation
+M_M, M_L = 600.0, 600.0
+K_EX = 200e6  # [N/m]: f_z = sqrt(k / m_M) = 91.9 Hz, f_0 = 130 Hz (the example plant's X)
+ZETA = 0.05
+KV, KP, TN = 33.3, 2.2 * (2 * math.pi / 0.016) ** 2, 0.02  # [1/s], [N s/m], [s]
+
+
+def _damping(k: float) -> float:
+    return 2.0 * ZETA * math.sqrt(k * M_M * M_L / (M_M + M_L))
+
+
+def simulate(k: float, x_set: np.ndarray, f_proc: np.ndarray, seed: int = 0,
+             noise_n: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """(motor force [N], load position [m]) at FS of the linear cascade for the setpoint
+    x_set [m] and a process force f_proc [N] on the load (both at FS, interpolated),
+    plus a white disturbance force on the motor (noise_n RMS at the 20 kHz step, fed back by
+    the loop: what biases the open-loop FRF estimate) and 0.1 um position quantisation.
+    States x_M, v_M, x_L, v_L, integral of the speed error; P position loop on the motor."""
+    d = _damping(k)
+    # F = KP (e + I / TN), e = KV (x_set - x_M) + v_set - v_M, I' = e
+    A = np.zeros((5, 5))
+    B = np.zeros((5, 4))  # inputs: x_set, v_set, f_proc, f_noise
+    A[0, 1] = 1.0
+    A[2, 3] = 1.0
+    # motor: m_M a_M = F + f_noise - k (x_M - x_L) - d (v_M - v_L)
+    A[1, 0] = (-KP * KV - k) / M_M
+    A[1, 1] = (-KP - d) / M_M
+    A[1, 2] = k / M_M
+    A[1, 3] = d / M_M
+    A[1, 4] = KP / TN / M_M
+    B[1, 0] = KP * KV / M_M
+    B[1, 1] = KP / M_M
+    B[1, 3] = 1.0 / M_M
+    # load: m_L a_L = k (x_M - x_L) + d (v_M - v_L) - f_proc
+    A[3, 0] = k / M_L
+    A[3, 1] = d / M_L
+    A[3, 2] = -k / M_L
+    A[3, 3] = -d / M_L
+    B[3, 2] = -1.0 / M_L
+    A[4, 0] = -KV
+    A[4, 1] = -1.0
+    B[4, 0] = KV
+    B[4, 1] = 1.0
+    C = np.zeros((2, 5))
+    C[0, [0, 1, 4]] = [-KP * KV, -KP, KP / TN]
+    C[1, 2] = 1.0
+    D = np.zeros((2, 4))
+    D[0, :2] = [KP * KV, KP]
+    sysd = cont2discrete((A, B, C, D), 1.0 / (FS * SUB), method="zoh")
+    rng = np.random.default_rng(seed)
+    n = x_set.size
+    v_set = np.gradient(x_set, 1.0 / FS)
+    # setpoint and process force linearly interpolated to the 20 kHz step (held over FS
+    # samples they would make the controller's force a 2.5 kHz staircase: a half-sample delay)
+    ts = np.arange(n * SUB) / (FS * SUB)
+    tk = np.arange(n) / FS
+    u = np.column_stack([np.interp(ts, tk, x_set), np.interp(ts, tk, v_set),
+                         np.interp(ts, tk, f_proc), noise_n * rng.standard_normal(n * SUB)])
+    _, y, _ = dlsim(sysd, u)
+    y = y[::SUB]
+    force = y[:, 0] + 2.0 * rng.standard_normal(n)  # + current measurement noise [N]
+    pos = np.round(y[:, 1] / 1e-7) * 1e-7
+    return force, pos
+
+
+def chirp_setpoint(f1: float = 200.0, T: float = 8.0, a_max: float = 3.0) -> np.ndarray:
+    """The identification scenario's chirp (simulate.path Excitation): log 2 Hz -> f1 over T,
+    amplitude min(50 um, 0.3 a_max / w^2), 0.25 s cosine fades, 1 s rest either side [m]."""
+    t = np.arange(int(T * FS)) / FS
+    rate = math.log(f1 / 2.0) / T
+    f = 2.0 * np.exp(rate * t)
+    theta = 2 * np.pi * 2.0 * (np.exp(rate * t) - 1.0) / rate
+    amp = np.minimum(50e-6, 0.3 * a_max / (2 * np.pi * f) ** 2)
+    fade = np.clip(np.minimum(t, T - t) / 0.25, 0.0, 1.0)
+    x = (0.5 - 0.5 * np.cos(np.pi * fade)) * amp * np.sin(theta)
+    rest = np.zeros(int(FS))
+    return np.concatenate([rest, x, rest])
+
+
+_SIM: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def chirp_run(k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if k not in _SIM:
+        xs = chirp_setpoint()
+        f, x = simulate(k, xs, np.zeros(xs.size))
+        _SIM[k] = (xs, f, x)
+    return _SIM[k]
+
+
+def _acc(x: np.ndarray) -> np.ndarray:
+    a = np.zeros_like(x)
+    a[1:-1] = (x[2:] - 2 * x[1:-1] + x[:-2]) * FS * FS
+    return a
+
+
+def test_closed_loop_frf_matches_the_analytic_two_mass_transfer_function() -> None:
+    xs, f, x = chirp_run(K_EX)
+    win = excitation_window(xs, FS)
+    assert win is not None
+    fr, h, _, _ = closed_loop_frf(_acc(xs[win]), f[win], _acc(x[win]), FS, 512)
+    half = np.pi * fr / FS
+    h = h / np.where(half > 0, (np.sin(half) / np.where(half > 0, half, 1.0)) ** 2, 1.0)
+    s = 2j * np.pi * np.maximum(fr, 1e-3)
+    truth = two_mass_accel_per_force(s, M_M + M_L, 0.5, K_EX, _damping(K_EX), 0.0, 0.0)
+    band = (fr >= 15.0) & (fr <= 180.0)
+    err = np.abs(h - truth) / np.abs(truth)
+    # away from the resonance within 8 % (measured 0.4-5 %): what remains is the 20 kHz hold
+    # (0.5 deg at 100 Hz) and the finite averaging of the disturbance; within +-25 Hz of the
+    # resonance (half-power width 2 zeta f_0 = 13 Hz, while the Hann window of 512 samples
+    # smears over +-5 Hz) within 20 %
+    near = np.abs(fr - 130.0) < 25.0
+    assert float(np.max(err[band & ~near])) < 0.08
+    assert float(np.max(err[band & near])) < 0.2
+
+
+def test_open_loop_estimate_is_biased_where_the_instrument_is_not() -> None:
+    # 10x the motor-side disturbance: the loop feeds it back into the force, so S_Fa / S_FF
+    # is pulled towards the controller's inverse; S_ra / S_rF only gets noisier. Measured mean
+    # relative error over 15-180 Hz: instrument 0.046, open loop 0.111 (seeded run)
+    from scipy.signal import csd, welch
+
+    xs = chirp_setpoint()
+    f, x = simulate(K_EX, xs, np.zeros(xs.size), noise_n=300.0)
+    win = excitation_window(xs, FS)
+    assert win is not None
+    fr, h, _, _ = closed_loop_frf(_acc(xs[win]), f[win], _acc(x[win]), FS, 512)
+    half = np.pi * fr / FS
+    g = np.where(half > 0, (np.sin(half) / np.where(half > 0, half, 1.0)) ** 2, 1.0)
+    truth = two_mass_accel_per_force(2j * np.pi * np.maximum(fr, 1e-3), M_M + M_L, 0.5, K_EX,
+                                     _damping(K_EX), 0.0, 0.0)
+    band = (fr >= 15.0) & (fr <= 180.0)
+    _, s_fa = csd(f[win], _acc(x[win]), fs=FS, nperseg=512)
+    _, s_ff = welch(f[win], fs=FS, nperseg=512)
+    e_inst = float(np.mean((np.abs(h / g - truth) / np.abs(truth))[band]))
+    e_open = float(np.mean((np.abs(s_fa / s_ff / g - truth) / np.abs(truth))[band]))
+    assert e_inst < 0.08
+    assert e_open > 2.0 * e_inst
+
+
+def test_example_stiffness_selects_two_mass_with_its_resonance() -> None:
+    xs, f, x = chirp_run(K_EX)
+    fit = identify_frf(xs, x, f, FS, M_M + M_L)
+    assert fit is not None and fit.model == "two-mass", fit
+    # the load-side FRF of a FRICTIONLESS two-mass axis is 1 / (m_tot + (m_M m_L / k) s^2):
+    # it fixes m_tot and f_0 = sqrt(k m_tot / (m_M m_L)) only, not the split (the module doc
+    # of two_mass; on the simulator the guideway's pre-sliding friction, which acts on the load
+    # and not on the motor, is what separates m_M from m_L, see the simulator test below).
+    # f_0 within 3 % (5 Hz bins; the fit interpolates between them)
+    f0 = math.sqrt(K_EX * (1 / M_M + 1 / M_L)) / (2 * math.pi)
+    assert fit.resonance_hz == pytest.approx(f0, rel=0.03)
+    assert fit.cost_two_mass < 0.05 * fit.cost_rigid
+
+
+def test_stiff_axis_comes_out_rigid() -> None:
+    # 100x stiffer: resonance 1300 Hz, far above the 200 Hz chirp -> rigid, with the reason
+    xs, f, x = chirp_run(100.0 * K_EX)
+    fit = identify_frf(xs, x, f, FS, M_M + M_L)
+    assert fit is not None and fit.model == "rigid", fit
+    assert "rigid" in fit.reason
+
+
+def test_no_chirp_no_frf() -> None:
+    t = np.arange(int(10 * FS)) / FS
+    xs = 5e-3 * t  # a constant-velocity move: nothing above 10 Hz
+    assert identify_frf(xs, xs, np.zeros(t.size), FS, 1200.0) is None
+
+
+# --- the transfer stage's two-mass mode against the closed form --------------------------
+
+CFG = AxisConfig(screw_lead_mm=16.0, gear_ratio=1.0, moves="workpiece", vertical=False,
+                 efficiency=1.0)
+KF = CFG.force_per_torque  # [N per N*m]
+J_TOT = (M_M + M_L) / KF * 1e-3  # [N*m per mm/s^2]
+
+
+def _two_mass_params(k: float = K_EX, zeta: float = ZETA_MIN) -> TransferParams:
+    fz = math.sqrt(k / M_M) / (2 * math.pi)
+    return TransferParams((J_TOT,), 0.125 * FS, 0.0, 2, fz, M_M / (M_M + M_L), zeta,
+                          _damping(k) / k)
+
+
+def _process_run() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Constant feed 5 mm/s with a process force of DC + 40 Hz + 160 Hz (the example's
+    tooth passing range, one below and one above f_z = 92 Hz) on the load [N]."""
+    t = np.arange(int(3.0 * FS)) / FS
+    xs = 5e-3 * t
+    fp = 800.0 + 1500.0 * np.cos(2 * np.pi * 40.0 * t + 0.3) + 1000.0 * np.cos(
+        2 * np.pi * 160.0 * t + 1.1)
+    f, x = simulate(K_EX, xs, fp, seed=3, noise_n=0.0)
+    return t, xs, f, x
+
+
+def test_two_mass_inverse_recovers_the_process_force() -> None:
+    t, xs, f, x = _process_run()
+    sig = AxisSignals.from_arrays(t, x * 1e3, xs * 1e3, f / KF, CFG, fs=FS)
+    steady = t > 1.0
+    # the drive force that balances the process force: F = F_s - m_L a_L = f_proc [N]
+    ref = (800.0 + 1500.0 * np.cos(2 * np.pi * 40.0 * t + 0.3)
+           + 1000.0 * np.cos(2 * np.pi * 160.0 * t + 1.1))
+
+    def force(p: TransferParams) -> np.ndarray:
+        tau = sig.torque_nm
+        return np.asarray((tau - p.predict(sig, ChainContext(tau, {}))) * KF)
+
+    def rel(est: np.ndarray) -> float:
+        e = est[steady] - ref[steady]
+        return float(np.sqrt(np.mean(e * e) / np.mean(ref[steady] ** 2)))
+
+    rigid = replace(_two_mass_params(), antiresonance_hz=0.0)
+    # true parameters (no friction, no noise but the 0.1 um quantisation): within 12 %
+    # (measured 9.0 %): the regularisation zeta_r = 0.1 instead of the plant's 0.035 turns the
+    # 40 Hz component by ~4 deg, plus the aligned FIR's gain 1.03 at 160 Hz and the
+    # quantisation noise through m_L a_al; the rigid inverse subtracts the whole mass above
+    # f_z and is off by > 50 % (measured 105 %)
+    assert rel(force(_two_mass_params())) < 0.12
+    assert rel(force(rigid)) > 0.5
+
+
+def test_old_model_files_load_as_the_rigid_mode() -> None:
+    d = params_to_dict(TransferParams((J_TOT,), 300.0, 0.0, 2))
+    for k in ("antiresonance_hz", "motor_share", "zeta_z", "tau_s"):
+        d.pop(k)
+    p = params_from_dict(TransferParams, d)
+    assert not p.two_mass and p.warmup_s == 1.1
+    q = _two_mass_params()
+    assert params_from_dict(TransferParams, params_to_dict(q)) == q
+    assert q.warmup_s == pytest.approx(1.1 + math.log(1e12) / (ZETA_MIN * 2 * math.pi
+                                                               * q.antiresonance_hz))
+
+
+_CH: dict[str, Any] = {}
+
+
+def _chunk_setup() -> tuple[DriveModel, MachineDescription, Trace, np.ndarray]:
+    if not _CH:
+        _, xs, f, _ = _process_run()
+        # rests and moves so chunks start in both
+        xs2 = np.concatenate([xs, np.full(int(2 * FS), xs[-1]), xs[::-1]])
+        _, x2 = simulate(K_EX, xs2, np.zeros(xs2.size), seed=4, noise_n=0.0)
+        f2 = np.concatenate([f, np.full(xs2.size - f.size, f[-1])])
+        tr = Trace(time_s=np.arange(xs2.size) / FS,
+                   axes={"x": AxisTrace(f2 / KF, x2 * 1e3, xs2 * 1e3)},
+                   spindle_rpm=np.zeros(xs2.size))
+        machine = MachineDescription(sample_rate_hz=FS, axes={"x": CFG}, name="two-mass")
+        model = DriveModel({"x": AxisModel({"transfer": _two_mass_params()})}, FS, "0" * 64)
+        whole = estimate(tr, machine, model, stalled=None).force_n["x"]
+        _CH.update(m=model, mc=machine, tr=tr, w=whole)
+    return _CH["m"], _CH["mc"], _CH["tr"], _CH["w"]
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.floats(0.0, 1.0), st.floats(0.02, 0.3))
+def test_two_mass_chunk_equals_whole_trace(start: float, length: float) -> None:
+    model, machine, tr, whole = _chunk_setup()
+    w = model_warmup_samples(model, FS, None)
+    la = model_lookahead_samples(model)
+    assert la == 2
+    a = w + int(start * (tr.n - w - 10))
+    b = min(tr.n, a + max(int(length * tr.n), 5))
+    e = min(tr.n, b + la)
+    got = estimate(tr.slice(a - w, e), machine, model, stalled=None).force_n["x"][w:w + b - a]
+    scale = float(np.max(np.abs(whole)))
+    # the contract: 1e-9 of the force scale (G^-1 started w >= its 1e-12 decay earlier)
+    assert float(np.max(np.abs(got - whole[a:b]))) <= 1e-9 * scale
+
+
+def test_two_mass_chunk_needs_its_warmup() -> None:
+    model, machine, tr, whole = _chunk_setup()
+    w = model_warmup_samples(model, FS, None)
+    a = w + int(0.4 * FS)
+    short = 20  # samples of warm-up: G^-1 (decay 17 ms at zeta 0.1) has not forgotten
+    got = estimate(tr.slice(a - short, a + 500), machine, model, stalled=None).force_n["x"]
+    assert float(np.max(np.abs(got[short:short + 400] - whole[a:a + 400]))) > 1e-6
