@@ -70,15 +70,34 @@ def block_errors(trace: Trace, est: np.ndarray, axis: str) -> list[dict[str, Any
     return out
 
 
-def _chain(ident: Trace, machine: MachineDescription) -> Any:
+def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | None = None
+           ) -> Any:
+    """The main chain identified on the air cut; with ``true_tm`` its transfer stage gets the
+    plant's TRUE split m_M / m_tot, f_z and d / k in the two-mass mode (the rest identified,
+    regularisation as identified): the floor of the chain's own two-mass estimator."""
     try:
         from spindlewatch.drive.estimate import estimate
         from spindlewatch.drive.identify import identify
     except ImportError as e:
         print(f"  main chain: not available ({e})")
         return None
-    model = identify(ident, machine).model
-    print(f"  chain transfer stage (identified): {model.axes['x'].effects['transfer']}")
+    res = identify(ident, machine)
+    model = res.model
+    if true_tm is None:
+        print(f"  chain transfer stage (identified): {model.axes['x'].effects['transfer']}")
+        for n in res.report.notes():
+            if n.startswith("X/transfer") and "transmission" in n:
+                print(f"    {n}")
+    else:
+        ax = model.axes["x"]
+        tp = ax.effects["transfer"]
+        tp = replace(tp, antiresonance_hz=true_tm.antiresonance_hz,
+                     motor_share=true_tm.motor_mass_kg / (true_tm.motor_mass_kg
+                                                          + true_tm.load_mass_kg),
+                     tau_s=float(true_tm.tau_s), lookahead_samples=2)
+        model = replace(model, axes={**model.axes,
+                                     "x": replace(ax, effects={**ax.effects, "transfer": tp})})
+        print(f"  chain transfer stage (TRUE two-mass): {tp}")
 
     def run(tr: Trace) -> dict[str, np.ndarray]:
         return dict(estimate(tr, machine, model).force_n)
@@ -303,21 +322,23 @@ def run(plant: PlantParams) -> None:
     print(f"  fitted (observer): {p_obs[axis]}")
     print(f"  fitted (estimator): {p_est[axis]}")
     print(f"  fitted (two-mass): {tm[axis]}, DC part {p_dc[axis]}")
-    chain = None
+    chain = chain_true = None
     ct: Any = None
+    tm_true = {axis: true_two_mass(machine, plant, axis)}
+    print(f"  true two-mass (plant): {tm_true[axis]}")
     if os.environ.get("BENCH_NO_CHAIN") != "1":
         ident = run_scenario("identification", machine, plant, 202, fs_out=FS)
         chain = _chain(ident, machine)
+        chain_true = _chain(ident, machine, tm_true[axis])
         try:
             ct = chain_two_mass(ident, machine, axis)
             print(f"  two-mass from the air cut (chain): {ct[1][axis]}")
         except ValueError as e:
             print(f"  two-mass from the air cut: {e}")
-    tm_true = {axis: true_two_mass(machine, plant, axis)}
-    print(f"  true two-mass (plant): {tm_true[axis]}")
     rows: dict[str, list[dict[str, Any]]] = {"observer (seed 001)": [],
                                              "Dolen estimator": [], "Dolen + two-mass": [],
                                              "+ actual-speed friction": [], "main chain": [],
+                                             "chain, TRUE two-mass": [],
                                              "air-cut params, RDFT 2-mass": [],
                                              "floor: TRUE two-mass": [],
                                              "floor: TRUE states": []}
@@ -335,6 +356,8 @@ def run(plant: PlantParams) -> None:
         rows["+ actual-speed friction"] += block_errors(tr, est3[axis], axis)
         if chain is not None:
             rows["main chain"] += block_errors(tr, chain(tr)[axis], axis)
+        if chain_true is not None:
+            rows["chain, TRUE two-mass"] += block_errors(tr, chain_true(tr)[axis], axis)
         if ct is not None:
             est5 = estimate_dolen(tr, machine, ct[0], teeth=int(tr.meta["teeth"]),
                                   compliance=ct[1])

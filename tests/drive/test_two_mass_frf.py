@@ -310,3 +310,52 @@ def test_two_mass_chunk_needs_its_warmup() -> None:
     short = 20  # samples of warm-up: G^-1 (decay 17 ms at zeta 0.1) has not forgotten
     got = estimate(tr.slice(a - short, a + 500), machine, model, stalled=None).force_n["x"]
     assert float(np.max(np.abs(got[short:short + 400] - whole[a:a + 400]))) > 1e-6
+
+
+# --- on the simulator: the example plant (two-mass) and its 100x stiffer variant ----------
+
+def _simulated_air_cut(stiffness_factor: float) -> tuple[Trace, MachineDescription]:
+    """The ``identification`` air cut of examples/dmc850v at 2.5 kHz, X axis only."""
+    from pathlib import Path
+
+    from spindlewatch.simulate.plant_config import load_plant
+    from spindlewatch.simulate.scenarios import run_scenario
+
+    root = Path(__file__).resolve().parents[2]
+    d = MachineDescription.load(root / "examples" / "dmc850v.toml").to_dict()
+    d["sample_rate_hz"] = FS
+    d["axes"] = {"x": d["axes"]["x"]}
+    machine = MachineDescription.from_dict(d)
+    plant = load_plant(root / "examples" / "dmc850v.plant.toml")
+    if stiffness_factor != 1.0:
+        ax = plant.axes["x"]
+        mech = replace(ax.mechanics,
+                       stiffness_n_per_um=ax.mechanics.stiffness_n_per_um * stiffness_factor)
+        plant = replace(plant, axes={**plant.axes, "x": replace(ax, mechanics=mech)},
+                        max_step_s=plant.max_step_s / math.sqrt(stiffness_factor) * 2.0)
+    return run_scenario("identification", machine, plant, 202, fs_out=FS), machine
+
+
+@pytest.mark.parametrize("factor", [1.0, 100.0])
+def test_simulator_plant_selection(factor: float) -> None:
+    tr, machine = _simulated_air_cut(factor)
+    ax, cfg = tr.axes["x"], machine.axes["x"]
+    # total moved mass as the chain's time-aligned inertia finds it on this air cut (1177 kg;
+    # the plant: m_M = k_F J r = 597 kg, m_L = 600 kg)
+    fit = identify_frf(ax.pos_set_mm * 1e-3, ax.pos_mm * 1e-3, ax.torque_nm * cfg.force_per_torque,
+                       FS, 1177.0)
+    assert fit is not None
+    if factor == 100.0:
+        # f_0 = 1300 Hz, far above the 200 Hz chirp: rigid
+        assert fit.model == "rigid", fit
+        return
+    assert fit.model == "two-mass", fit
+    # the plant: f_z = sqrt(k / m_M) = 92.1 Hz, f_0 = 130 Hz, beta = 0.50. The chirp moves the
+    # table by 0.6-3 um above 70 Hz, inside the guideway friction's pre-sliding range (2 um):
+    # the bristles act as a spring and damper on the LOAD, which the fit carries as a nuisance
+    # (k_L, b_L) and which is what separates m_M from m_L; it leaves f_z 15 % high (106 Hz)
+    # and f_0 14 % high (148 Hz), beta within 0.02. Tolerances: f_z and f_0 within 20 %,
+    # beta within 0.1 (the Dolen benchmark's chain: 21-34 % at f_z within 5-15 %)
+    assert fit.antiresonance_hz == pytest.approx(92.1, rel=0.2)
+    assert fit.resonance_hz == pytest.approx(130.3, rel=0.2)
+    assert fit.motor_share == pytest.approx(0.5, abs=0.1)

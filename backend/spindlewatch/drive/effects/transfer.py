@@ -374,11 +374,6 @@ def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str]
 
     axis = sig.axis.upper()
     j = p.taps_nm_per_mm_s2[0]
-    if p.setpoint_share != 0.0:
-        notes.append(f"transmission on {axis}: the time-aligned mode splits the inertia "
-                     f"(setpoint share {p.setpoint_share:.2f}), so J_al is not the whole moved "
-                     "mass: two-mass mode not tested, rigid inverse")
-        return p, {}
     fit = identify_frf(sig.pos_set_mm, sig.pos_mm, sig.torque_nm, sig.fs, j)
     if fit is None:
         notes.append(f"no chirp/PRBS segment on {axis} (setpoint content above 10 Hz for >= 2 s):"
@@ -391,6 +386,14 @@ def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str]
          "frf_cost_rigid": fit.cost_rigid, "frf_cost_two_mass": fit.cost_two_mass}
     if fit.model != "two-mass":
         notes.append(f"transmission on {axis}: {fit.reason}")
+        return p, q
+    if p.setpoint_share != 0.0:
+        notes.append(f"transmission on {axis}: the FRF selects two-mass (f_z "
+                     f"{fit.antiresonance_hz:.0f} Hz, f_0 {fit.resonance_hz:.0f} Hz) but the "
+                     f"time-aligned mode splits the inertia (setpoint share "
+                     f"{p.setpoint_share:.2f}), so J_al is not the whole moved mass: rigid "
+                     "inverse kept")
+        q["frf_two_mass"] = 0.0
         return p, q
     if fit.antiresonance_hz < MIN_ANTIRESONANCE_HZ or fit.antiresonance_hz >= 0.45 * sig.fs:
         notes.append(f"transmission on {axis}: two-mass antiresonance {fit.antiresonance_hz:.0f}"
