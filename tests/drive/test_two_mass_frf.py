@@ -352,10 +352,11 @@ def test_simulator_plant_selection(factor: float) -> None:
     assert fit.model == "two-mass", fit
     # the plant: f_z = sqrt(k / m_M) = 92.1 Hz, f_0 = 130 Hz, beta = 0.50. The chirp moves the
     # table by 0.6-3 um above 70 Hz, inside the guideway friction's pre-sliding range (2 um):
-    # the bristles act as a spring and damper on the LOAD, which the fit carries as a nuisance
-    # (k_L, b_L) and which is what separates m_M from m_L; it leaves f_z 15 % high (106 Hz)
-    # and f_0 14 % high (148 Hz), beta within 0.02. Tolerances: f_z and f_0 within 20 %,
-    # beta within 0.1 (the Dolen benchmark's chain: 21-34 % at f_z within 5-15 %)
+    # the bristles act as springs and dampers to ground on the load (and the bearings' on the
+    # motor), which the fit carries as nuisances and which is what separates m_M from m_L;
+    # measured f_z 91.8 Hz (-0.4 %), f_0 138 Hz (+6 %), beta 0.56 (+0.06). Tolerances: f_z and
+    # f_0 within 20 %, beta within 0.1 (the Y axis of the same air cut comes out at f_z -13 %,
+    # beta +0.18: the split is the weak part, docs/drive.md)
     assert fit.antiresonance_hz == pytest.approx(92.1, rel=0.2)
     assert fit.resonance_hz == pytest.approx(130.3, rel=0.2)
     assert fit.motor_share == pytest.approx(0.5, abs=0.1)

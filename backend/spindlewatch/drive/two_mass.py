@@ -204,6 +204,7 @@ FRF_MIN_COHERENCE = 0.1
 Welch estimate averages few segments per bin: coherence is a weight, not a band detector)."""
 FRF_MIN_EXCITATION = 1e-2
 FRF_COHERENCE_CAP = 0.5
+"""Coherence above this counts as this in the fit weight coh / (1 - coh) [-]."""
 """The excited band: instrument PSD >= this share of its maximum above FRF_MIN_HZ [-]."""
 TWO_MASS_COST_RATIO = 0.2
 """The two-mass model is selected only where its weighted misfit is at most this share of the
@@ -295,20 +296,24 @@ def closed_loop_frf(instrument: FloatArray, force: FloatArray, accel: FloatArray
 
 
 def two_mass_accel_per_force(s: ComplexArray, m_tot: float, beta: float, k: float, d: float,
-                             k_l: float, b_l: float) -> ComplexArray:
-    """a_L / F_m of the two-mass axis with a linear load-side friction k_L + b_L s [accel/force]:
+                             k_l: float, b_l: float, k_m: float = 0.0, b_m: float = 0.0
+                             ) -> ComplexArray:
+    """a_L / F_m of the two-mass axis with linear friction to ground on both sides, k_L + b_L s
+    on the load and k_M + b_M s on the motor [accel/force]:
 
-        F_m = m_M s^2 x_M + K (x_M - x_L),  K (x_M - x_L) = Z_L x_L,
-        K = k + d s,  Z_L = m_L s^2 + b_L s + k_L
-        =>  a_L / F_m = s^2 K / (m_M s^2 (K + Z_L) + Z_L K)
+        F_m = Z_M x_M + K (x_M - x_L),  K (x_M - x_L) = Z_L x_L,
+        K = k + d s,  Z_L = m_L s^2 + b_L s + k_L,  Z_M = m_M s^2 + b_M s + k_M
+        =>  a_L / F_m = s^2 K / (Z_M (K + Z_L) + Z_L K)
 
-    (k_L, b_L: the pre-sliding bristles of the guideway friction at the chirp's um amplitudes,
-    Canudas de Wit et al. 1995; a nuisance of the fit). k_L = b_L = d = 0 gives
-    (ds + k)/(m_M m_L s^2 + m_tot (ds + k)) times s^2 / s^2, the plain two-mass form."""
+    (the pre-sliding bristles of the guideway and of the motor/screw bearings at the chirp's
+    um / sub-mrad amplitudes act as springs and dampers, Canudas de Wit et al. 1995: nuisances
+    of the fit, absent in sliding motion). All of them zero gives the plain two-mass form
+    (ds + k)/(m_M m_L s^2 + m_tot (ds + k))."""
     m_m, m_l = beta * m_tot, (1.0 - beta) * m_tot
     kk = k + d * s
     zl = m_l * s * s + b_l * s + k_l
-    return np.asarray(s * s * kk / (m_m * s * s * (kk + zl) + zl * kk), np.complex128)
+    zm = m_m * s * s + b_m * s + k_m
+    return np.asarray(s * s * kk / (zm * (kk + zl) + zl * kk), np.complex128)
 
 
 def rigid_accel_per_force(s: ComplexArray, m_tot: float, k_l: float, b_l: float
@@ -326,8 +331,10 @@ def fit_frf(f: FloatArray, h: ComplexArray, coh: FloatArray, total_mass: float,
     signal-to-noise ratio coh / (1 - coh) (the variance of a Welch FRF estimate scales as
     (1 - coh) / coh, Bendat & Piersol 2010, eq. 9.90), mean over the bins. The total mass is
     held at ``total_mass`` (the rigid-body inertia from the moves, better determined than any
-    FRF level). Two-mass parameters beta, k, d and the friction nuisance k_L, b_L by bounded
-    least squares from a grid of starts (f_z 0.2 ... 6 f_hi, beta 0.2/0.5/0.8). Selection: the
+    FRF level). Two-mass parameters beta, k, d and the friction nuisances k_L, b_L, k_M, b_M
+    (>= 0 but k_L) by bounded least squares from a grid of starts (f_z 0.2 ... 6 f_hi, beta
+    0.2/0.5/0.8). Coherence capped at FRF_COHERENCE_CAP in the weight (a few near-1 bins
+    would otherwise decide the fit). Selection: the
     two-mass model where its misfit is <= TWO_MASS_COST_RATIO of the rigid one AND its resonance
     f_0 lies inside the band below TWO_MASS_RESONANCE_SHARE f_hi; rigid otherwise."""
     sel = (f >= band_hz[0]) & (f <= band_hz[1]) & (coh >= FRF_MIN_COHERENCE) & np.isfinite(h)
@@ -359,15 +366,17 @@ def fit_frf(f: FloatArray, h: ComplexArray, coh: FloatArray, total_mass: float,
     def r_two(x: FloatArray) -> FloatArray:
         k = float(np.exp(x[1])) * m * wref ** 2
         return resid(two_mass_accel_per_force(s, m, x[0], k, x[2] * k / wref,
-                                              m * wref ** 2 * x[3], m * wref * x[4]))
+                                              m * wref ** 2 * x[3], m * wref * x[4],
+                                              m * wref ** 2 * x[5], m * wref * x[6]))
 
     best = None
     for fz_share in (0.2, 0.4, 0.75, 1.5, 3.0, 6.0):
         for beta in (0.2, 0.5, 0.8):
             k0 = beta * (fz_share * 2.0 * np.pi * band_hz[1]) ** 2 / wref ** 2
-            x0 = np.array([beta, np.log(k0), 0.01, 0.01, 0.1])
-            sol = least_squares(r_two, x0, bounds=([0.02, np.log(1e-3), 0.0, -1.0, 0.0],
-                                                   [0.98, np.log(1e4), 10.0, 10.0, 10.0]),
+            x0 = np.array([beta, np.log(k0), 0.01, 0.01, 0.1, 0.0, 0.0])
+            sol = least_squares(r_two, x0, bounds=([0.02, np.log(1e-3), 0.0, -1.0, 0.0, 0.0, 0.0],
+                                                   [0.98, np.log(1e4), 10.0, 10.0, 10.0, 10.0,
+                                                    10.0]),
                                 x_scale="jac")
             if best is None or sol.cost < best.cost:
                 best = sol
@@ -400,7 +409,7 @@ def identify_frf(pos_set_mm: FloatArray, pos_mm: FloatArray, force: FloatArray, 
     rigid / two-mass selection (:func:`fit_frf`); None when the trace has no test signal.
 
     pos_set_mm, pos_mm : setpoint and actual load position [mm]; force : motor force or torque
-    (raw, friction included: the fit carries it as the load-side nuisance); total_mass : the
+    (raw, friction included: the fit carries it as the nuisances); total_mass : the
     rigid inertia in the same force units per mm/s^2. Accelerations: central second
     differences, the load's divided by their gain (sin(wT/2) / (wT/2))^2 (the instrument's own
     filter cancels in the ratio). Welch segments of 2^ceil(log2(fs / 5 Hz)) samples (at most

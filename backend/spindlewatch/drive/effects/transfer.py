@@ -69,15 +69,18 @@ G^-1 is the motor mass resonating on the spring against the held load: causal, d
 Tustin prewarped at w_z (exact antiresonance frequency, no delay), started in the steady state
 of its first input. Regularisation: zeta_r = max(zeta_fit, ZETA_MIN = 0.1), i.e. at most
 1 / (2 zeta_r) = 5x amplification at w_z, where the motor torque carries no information about
-the load force; the fitted zeta (0.07 on the example plant) would amplify 7x an antiresonance
-the chirp identifies only to ~15 % (below). Where the tooth frequency lies above w_z the speed
+the load force; the fitted zeta (0.06 on the example plant) would amplify 8x an antiresonance
+the chirp identifies only to 2-13 % (below). Where the tooth frequency lies above w_z the speed
 loop holds the motor and only m_L a_L belongs to the load: (*) subtracts just that, where the
 rigid inverse subtracted the whole mass (the over-correction at 120-160 Hz, docs/drive.md).
 Identified only where the closed-loop FRF of the air cut's chirp selects the two-mass model
 (``two_mass.identify_frf``: resonance inside the excited band, misfit <= 0.2 x the rigid
 one), and only on top of the time-aligned mode (the phase of the load acceleration matters as
 much as its size there). Measured (2.5 kHz, examples/dmc850v, identification seed 202): X f_z
-106 Hz against the plant's 92 Hz, beta_2 0.49 against 0.50; the 100x stiffer plant: rigid.
+90.4 Hz against the plant's 92.1 Hz, beta_2 0.57 against 0.50; Y 78.5 Hz against 90.6 Hz,
+0.56 against 0.38 (the split rests on the pre-sliding friction nuisances, two_mass.fit_frf);
+the 100x stiffer plant: rigid on every axis. At 250 Hz (chirp to 100 Hz) both example machines
+come out rigid on every axis.
 """
 
 from __future__ import annotations
