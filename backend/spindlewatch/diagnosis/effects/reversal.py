@@ -277,20 +277,30 @@ def profile_sign_speed(sig: AxisSignals, D: FloatArray, target: FloatArray, rows
     Gk = [np.einsum("ij,ik->jk", X[m], X[m]) for m in sel]
     bk = [np.einsum("ij,i->j", X[m], y[m]) for m in sel]
     yyk = [float(np.einsum("i,i->", y[m], y[m])) for m in sel]
+    # the column is exactly 0 where both tanh are +-1 in float64 (|v| > 19.1 width): only the
+    # rows below that speed enter the per-grid-point updates, sliced per fold once
+    v_max = max([*grid, v_0]) * (1.26 if grid else 1.0)
+    act = np.abs(v) <= 19.1 * v_max
+    fa = f[act]
+    Xa = [X[act][fa == k] for k in range(K)]
+    ya = [y[act][fa == k] for k in range(K)]
+    va = v[act]
+    Fa = None if friction_nm is None else np.asarray(friction_nm[rows][act], dtype=np.float64)
 
     def cv(col: FloatArray | None) -> tuple[float, FloatArray]:
-        """CV SSE and the whole-row coefficients of [X, col] (col's coefficient fixed at
-        ``coulomb_nm`` when given: then col moves to the target side)."""
+        """CV SSE and the whole-row coefficients of [X, col] (col on the ``act`` rows, zero
+        elsewhere; its coefficient fixed at ``coulomb_nm`` when given: then col moves to the
+        target side)."""
         Gs, bs, yys = [], [], []
-        for k, m in enumerate(sel):
+        for k in range(K):
             if col is None:
                 Gs.append(Gk[k])
                 bs.append(bk[k])
                 yys.append(yyk[k])
                 continue
-            ck = col[m]
-            xc = np.einsum("ij,i->j", X[m], ck)
-            cc, cy = float(ck @ ck), float(ck @ y[m])
+            ck = col[fa == k]
+            xc = np.einsum("ij,i->j", Xa[k], ck)
+            cc, cy = float(ck @ ck), float(ck @ ya[k])
             if coulomb_nm is not None:
                 Gs.append(Gk[k])
                 bs.append(bk[k] - coulomb_nm * xc)
@@ -316,9 +326,9 @@ def profile_sign_speed(sig: AxisSignals, D: FloatArray, target: FloatArray, rows
         for v_s in points:
             if v_s == v_0:
                 continue
-            col = sign_column(v, v_s, v_0)
-            if friction_nm is not None:
-                coulomb_nm = _sign_level(friction_nm[rows], v, v_s, v_0, col)
+            col = sign_column(va, v_s, v_0)
+            if Fa is not None:
+                coulomb_nm = _sign_level(Fa, va, v_s, v_0, col)
             sse, c = cv(col)
             if sse < best[2] and c[-1] > 0.0:
                 best = (float(v_s), float(c[-1]), sse)
