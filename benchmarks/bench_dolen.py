@@ -10,8 +10,12 @@ read it: the printed equation is lost in our copy), averaged over the blocks. Pa
 Parameters of both seed 001 estimators are fitted (``fit_feed_params``) on TRAINING runs of the
 same scenario with other seeds (the paper: "acceleration, constant speed and machining tests on the
 simulated drives"); the observer from the light (1 kN) runs without load terms, the estimator from
-all levels. The chain is identified on the ``identification`` air-cut scenario. Evaluation seeds
-differ from the training seeds. Run: ``python -m benchmarks dolen`` (about 1-2 min).
+all levels. The chain is identified on the ``identification`` air-cut scenario (its transfer
+stage selects the two-mass or rigid inverse from the chirp's closed-loop FRF); "chain, TRUE
+two-mass" is the same chain with the plant's own split and antiresonance in that stage (the
+floor of the chain's two-mass estimator). Evaluation seeds differ from the training seeds.
+Run: ``python -m benchmarks dolen`` (~15 min per plant on a loaded machine;
+``BENCH_DOLEN_PLANT=example|stiff``, ``BENCH_QUICK=1`` 3 speeds, ``BENCH_NO_FLOOR=1``).
 """
 
 from __future__ import annotations

@@ -387,6 +387,7 @@ def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str]
          "frf_motor_share": fit.motor_share, "frf_zeta": fit.zeta_z,
          "frf_band_low_hz": fit.band_hz[0], "frf_band_high_hz": fit.band_hz[1],
          "frf_cost_rigid": fit.cost_rigid, "frf_cost_two_mass": fit.cost_two_mass}
+    q = {k: v for k, v in q.items() if math.isfinite(v)}  # strict-JSON metrics (no NaN)
     if fit.model != "two-mass":
         notes.append(f"transmission on {axis}: {fit.reason}")
         return p, q
