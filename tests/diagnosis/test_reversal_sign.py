@@ -208,3 +208,26 @@ def test_backlash_chain_chunks_exactly_and_survives_json(case01: dict[str, Any])
     sig = AxisSignals.from_trace(tr, "x", m1.axes["x"], fs=FS)
     corr = rh.predict(sig) - dataclasses.replace(rh, sign_coef_nm=0.0).predict(sig)
     assert float(np.abs(corr).max()) > 0.05  # the correction is there (~c1 near zero speed)
+
+
+def test_fixed_model_gets_the_width_through_the_module(case01: dict[str, Any]) -> None:
+    """Mode ``fixed`` (a given model stays as it is; diagnosis.augment.fit_added): the given
+    friction keeps its width 0.025 mm/s, so the backlash module carries the change itself,
+    c_s (tanh(v/v_s) - tanh(v/v_0)) with v_0 = the given friction's width (passed by
+    fit_options), v_s = 1.06 x 0.1 mm/s within 20 % and c_s = the friction's c1 within 1 %
+    (exact for Coulomb + viscous friction up to c4 v); the milling-force error drops >= 25 %."""
+    from benchmarks.bench_diagnosis import _force_err
+
+    from spindlewatch.diagnosis.augment import fit_added
+
+    m1, base = case01["m1"], case01["base"]
+    chain = fit_added(case01["trace"], m1, "x", base, {"reversal_hysteresis": None})
+    rh = chain["reversal_hysteresis"]
+    assert chain["friction"] == base["friction"]
+    assert rh.has_sign_correction
+    assert rh.base_sign_speed_mm_s == base["friction"].sign_speed_mm_s
+    assert rh.sign_speed_mm_s == pytest.approx(LUMPED_WIDTH * 0.1, rel=0.2)
+    assert rh.sign_coef_nm == pytest.approx(base["friction"].coulomb_nm, rel=0.01)
+    proc = case01["proc"]
+    assert _force_err(proc, m1, _model(chain, m1.name)) <= 0.75 * _force_err(
+        proc, m1, _model(base, m1.name))

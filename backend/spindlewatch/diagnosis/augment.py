@@ -81,6 +81,10 @@ def fit_options(res: AxisResidual, base: Mapping[str, Any]) -> dict[str, dict[st
         "other_force_n": res.other_force_n, "gap_lowpass": res.reference_torque is not None}}
     if "inertia" in base:
         opts["inertia_mismatch"] = {"base_inertia": base["inertia"]}
+    fr = base.get("friction")
+    if fr is not None and hasattr(fr, "sign_speed_mm_s"):
+        # the width the backlash module's sign-width profile starts from (effects/reversal.py)
+        opts["reversal_hysteresis"] = {"friction_sign_speed_mm_s": float(fr.sign_speed_mm_s)}
     return opts
 
 

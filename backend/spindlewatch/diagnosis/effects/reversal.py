@@ -552,7 +552,12 @@ def fit_reversal_hysteresis(sig: AxisSignals, target: FloatArray, fctx: FitConte
             v_s, c_s = math.nan, 0.0
             if bool(fctx.options.get("profile_sign_speed", True)):
                 F = fctx.components.get("friction")
-                v_s, c_s, cv_s, cv_0 = profile_sign_speed(sig, D, target, rows, N, v_0,
+                # judged on the constant-speed rows, as every friction-like candidate (the
+                # given rows of a fixed model's refit hold the acceleration transients too)
+                rows_p = rows & constant_speed_rows(sig)
+                if int(rows_p.sum()) < 50:
+                    rows_p = rows
+                v_s, c_s, cv_s, cv_0 = profile_sign_speed(sig, D, target, rows_p, N, v_0,
                                                           None if F is None else
                                                           np.asarray(F, dtype=np.float64))
                 report.update({"sign_speed_mm_s": v_s, "sign_speed_before_mm_s": v_0,
