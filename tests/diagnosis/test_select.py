@@ -32,6 +32,8 @@ from spindlewatch.diagnosis.select import (
     jackknife_se,
     model_standard_errors,
     nuisance_design,
+    run_t_test,
+    runs_of,
 )
 from spindlewatch.drive.effects.friction import FrictionParams
 from spindlewatch.drive.metrics import lowpass_zero_phase
@@ -215,3 +217,45 @@ def test_inertia_change_within_the_models_uncertainty_is_not_named(cfg: AxisConf
     assert ev2.significant and ev2.param_z == pytest.approx(2e-3 / se['inertia_mismatch'],
                                                             rel=0.05)
     assert ev2.summary["added_inertia_kgm2"] == pytest.approx(2e-3, rel=0.02)
+
+
+def test_run_t_test_closed_form() -> None:
+    """Three runs of the rows (gaps at 3-4 and 7), candidate residual zero: per-run
+    improvements d = 5, 2, 1 -> t = 2.667 / (2.082 / sqrt 3) = 2.22 < t_{0.975,2} = 4.30 (not
+    significant with 3 units); the same runs four times over (12 units): t = 4.83 > 2.20."""
+    rows = np.array([1, 1, 1, 0, 0, 1, 1, 0, 1], dtype=bool)
+    np.testing.assert_array_equal(runs_of(rows), [0, 0, 0, -1, -1, 1, 1, -1, 2])
+    base = np.array([1.0, 2.0, 0.0, 9.0, 9.0, 1.0, 1.0, 9.0, 1.0])
+    cand = np.zeros(9)
+    d_want = np.array([5.0, 2.0, 1.0])  # 1 + 4 + 0; 1 + 1; 1
+    t, j, ok = run_t_test(base, cand, rows, 0.975)
+    assert j == 3
+    assert t == pytest.approx(d_want.mean() / (d_want.std(ddof=1) / math.sqrt(3)), rel=1e-12)
+    assert not ok
+    rows12 = np.tile(np.r_[rows, False], 4)  # a gap after each copy: 12 separate runs
+    t12, j12, ok12 = run_t_test(np.tile(np.r_[base, 9.0], 4), np.zeros(40), rows12, 0.975)
+    d12 = np.tile(d_want, 4)
+    assert j12 == 12 and ok12
+    assert t12 == pytest.approx(d12.mean() / (d12.std(ddof=1) / math.sqrt(12)), rel=1e-12)
+
+
+def test_pass_level_offsets_are_not_an_effect(mill_sig: AxisSignals, cfg: AxisConfig) -> None:
+    """One random level offset per constant-speed pass (0.004 N*m RMS, the given model's
+    per-pass force error) on the clean gap: it repeats in every interleaved fold, so thermal or
+    position friction can take part of it with a held-out gain in every fold, but across the 10
+    passes (the independent units) no candidate is significant. Without the run test
+    (run_level ~ 0) thermal_drift is named on it (held-out gain ~49 %, t over the runs 1.7 <
+    t_{0.975,9} = 2.26): the failure the test fixes."""
+    sig = mill_sig
+    const = constant_speed_rows(sig)
+    lab = runs_of(const)
+    off = np.random.default_rng(13).normal(0.0, 0.004, int(lab.max()) + 1)
+    extra = np.where(lab >= 0, off[np.maximum(lab, 0)], 0.0)
+    res = _gap(sig, extra)
+    evs = evaluate(res, BASE, NAMES, nuisance=nuisance_design(res, BASE, inertia=False),
+                   fit_options=fit_options(res, BASE))
+    assert not any(ev.significant for ev in evs), [(ev.name, ev.gain, ev.run_t) for ev in evs]
+    assert all(ev.n_runs == 10 for ev in evs if ev.error is None)
+    old = evaluate(res, BASE, NAMES, nuisance=nuisance_design(res, BASE, inertia=False),
+                   fit_options=fit_options(res, BASE), options=SelectOptions(run_level=1e-9))
+    assert old[0].significant and old[0].name == "thermal_drift" and old[0].gain > 0.3

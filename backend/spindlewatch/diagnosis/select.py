@@ -21,6 +21,24 @@ is seen in more than one held-out part of the record. The block t statistic is r
 required (a large effect concentrated in the fast or the slow moves gives a few very large block
 differences and so a modest t: 98 % held-out gain on a mass mismatch came with t = 1.9).
 
+Friction-like candidates (judged on the quasi-static rows) must moreover pass a paired t test
+over the RUNS of those rows (maximal stretches of consecutive judged samples: the constant-speed
+segments between transients), one-sided at ``run_level`` (97.5 %)::
+
+    d_j = sum_run j (r_base^2 - r_cand^2),   t = mean(d) / (std(d) / sqrt(J)) >= t_{0.975, J-1}
+
+Why runs and not the 4 s blocks: the gap's level is correlated over a whole segment (a given
+model's per-pass error is one offset per pass), so the blocks of one pass are not independent,
+and every interleaved fold holds a piece of every pass: a candidate that fits a few pass-level
+offsets predicts the held-out pieces of the same passes and gains in every fold. Measured: with
+load_dependent_friction added to the milling traces, the other axes' force estimates leave one
+offset per cutting pass (+4.0 and +2.4 N on 2 of 5 passes, the estimate of F_perp 20-45 N low
+there, times mu); thermal_drift then took 30 % of the quasi-static SSE in every fold (named as a
+second effect in 4 of 8 hidden load-friction cases, Stribeck in 2). Consecutive segments are
+separated by a transient or a standstill and share no run-level error, so they are the
+independent units. Hidden effects on the air cut (J = 73-77 runs): t = 4.3-8.1, well above
+t_{0.975,72} = 1.99.
+
 A candidate that re-estimates a parameter the given model already has (``inertia_mismatch``:
 the added inertia dJ against the model's J; mode fixed) must moreover show a change beyond the
 uncertainty of both estimates, a two-sample z test at ``min_param_z`` (2, two-sided ~95 %)::
@@ -62,7 +80,7 @@ BoolArray = npt.NDArray[np.bool_]
 @dataclass(frozen=True)
 class SelectOptions:
     """folds K; block_s [s]; min_gain [-]; max_fold_loss [-]; min_folds, fold_gain [-];
-    min_param_z [-] (module doc)."""
+    min_param_z [-]; run_level [-] one-sided level of the run t test (module doc)."""
 
     folds: int = 5
     block_s: float = 4.0
@@ -71,6 +89,7 @@ class SelectOptions:
     min_folds: int = 2
     fold_gain: float = 0.05
     min_param_z: float = 2.0
+    run_level: float = 0.975
 
 
 # candidates that re-estimate a parameter of the given model: name -> its summary key
@@ -100,6 +119,8 @@ class Evidence:
     error: str | None = None
     fit_s: float = 0.0
     param_z: float | None = None
+    run_t: float | None = None
+    n_runs: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (params as their summary; the full params live in the finding)."""
@@ -108,7 +129,8 @@ class Evidence:
                 "heldout_rms_before_nm": self.rms_before_nm,
                 "heldout_rms_after_nm": self.rms_after_nm, "significant": self.significant,
                 "summary": self.summary, "notes": self.notes, "error": self.error,
-                "fit_s": self.fit_s, "param_z": self.param_z}
+                "fit_s": self.fit_s, "param_z": self.param_z, "run_t": self.run_t,
+                "n_runs": self.n_runs}
 
 
 def folds_of(t: FloatArray, k: int, block_s: float) -> tuple[npt.NDArray[np.int64],
@@ -192,6 +214,32 @@ def jackknife_se(values: Sequence[float]) -> float:
     return float(math.sqrt((v.size - 1) / v.size * float(np.sum((v - v.mean()) ** 2))))
 
 
+def runs_of(rows: BoolArray) -> npt.NDArray[np.int64]:
+    """Run label per sample: 0, 1, ... for each maximal stretch of consecutive ``rows``, -1
+    outside them."""
+    start = rows & ~np.concatenate([[False], rows[:-1]])
+    lab = np.cumsum(start) - 1
+    return np.asarray(np.where(rows, lab, -1), dtype=np.int64)
+
+
+def run_t_test(base_r: FloatArray, cand_r: FloatArray, rows: BoolArray,
+               level: float) -> tuple[float, int, bool]:
+    """Paired t test of the held-out improvement over the runs of ``rows`` (module doc):
+    (t, J, t >= the Student quantile at ``level`` with J - 1 degrees of freedom)."""
+    from scipy.stats import t as student_t
+
+    lab = runs_of(rows)
+    j = int(lab.max()) + 1 if lab.size else 0
+    if j < 2:
+        return 0.0, j, False
+    m = lab >= 0
+    d = np.bincount(lab[m], weights=base_r[m] ** 2 - cand_r[m] ** 2, minlength=j)
+    mean, sd = float(np.mean(d)), float(np.std(d, ddof=1))
+    # sd = 0: every run changed by the same amount (exactly determined)
+    t = mean / (sd / math.sqrt(j)) if sd > 0 else math.copysign(1e300, mean) * (mean != 0)
+    return t, j, bool(t >= float(student_t.ppf(level, j - 1)))
+
+
 def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *,
              nuisance: FloatArray | None, options: SelectOptions = SelectOptions(),
              fit_options: Mapping[str, Mapping[str, Any]] | None = None,
@@ -266,6 +314,10 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
         dbic = n * math.log(max(sse1, 1e-300) / max(sse0, 1e-300)) + cand.n_params * math.log(n)
         sig_ok = (gain >= options.min_gain and min(fgains) >= -options.max_fold_loss
                   and sum(g >= options.fold_gain for g in fgains) >= options.min_folds)
+        run_t, n_runs = None, 0
+        if cand.rows == "const":
+            run_t, n_runs, run_ok = run_t_test(base_r, cand_r, rows, options.run_level)
+            sig_ok = sig_ok and run_ok
         summary = cand.summary(p_all, sig.config, base)
         z = None
         if key is not None:
@@ -277,6 +329,6 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
         out.append(Evidence(
             res.axis, name, gain, tstat, fgains, dbic, math.sqrt(sse_b / max(n, 1)),
             math.sqrt(sse_c / max(n, 1)), sig_ok, p_all, summary, notes, None,
-            time.perf_counter() - t0, z))
+            time.perf_counter() - t0, z, run_t, n_runs))
     out.sort(key=lambda ev: (not ev.significant, -ev.gain))
     return out
