@@ -1,12 +1,14 @@
 """Step 3, name: fit every candidate on training folds, choose by out-of-sample error reduction.
 
 Blocked, interleaved cross-validation: the record is cut into blocks of ``block_s`` seconds
-(default 4 s, long against the residual's correlation time), block b belongs to fold b mod K
-(K = 5), so every fold sees every part of the program (slow and fast moves, early and late) while
-neighbouring samples never sit on both sides of a split. For each fold the candidate is fitted on
-its fit rows (constant-speed or all moving samples, per candidate) of the other folds (with the
-base model's linear directions refitted beside it when the base was fitted to this trace:
-``nuisance``), and predicts the held-out fold; the baseline is the nuisance-only refit.
+(default 4 s, long against the filtered noise's correlation time; a model error that persists
+over a whole segment is longer, which the run test below accounts for), block b belongs to
+fold b mod K (K = 5), so every fold sees every part of the program (slow and fast moves, early
+and late) while neighbouring samples never sit on both sides of a split. For each fold the
+candidate is fitted on its fit rows (quasi-static or all moving samples, per candidate:
+diagnosis.compare) of the other folds, with the base model's linear directions refitted beside
+it (``nuisance``: :func:`nuisance_design`; a given model's friction directions only), and
+predicts the held-out fold; the baseline is the nuisance-only refit.
 Figures per candidate:
 
 - held-out gain ``G = 1 - SSE_cand / SSE_base`` summed over folds;
