@@ -17,6 +17,12 @@ regularised near w_z, where the motor torque carries no information about F_d (|
 DC (w = 0): G = 1, the rigid formula with friction. An air cut identifies only m_M + m_L and
 m_M m_L / k; :func:`fit_two_mass` therefore uses runs with known process force (seed 001's
 "machining tests on the simulated drives").
+
+From the air cut alone, :func:`identify_frf` estimates the closed-loop frequency response of the
+chirp segment with the setpoint as instrument and selects rigid or two-mass; it is the
+identification of the chain's transfer stage (effects/transfer.py, two-mass mode). The split
+m_M / m_tot it returns rests on the pre-sliding friction nuisances (a frictionless load-side FRF
+carries none of it): weakly determined, see :func:`fit_frf` and docs/drive.md.
 """
 
 from __future__ import annotations
