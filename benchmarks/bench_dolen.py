@@ -74,21 +74,27 @@ def block_errors(trace: Trace, est: np.ndarray, axis: str) -> list[dict[str, Any
     return out
 
 
-def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | None = None
-           ) -> Any:
+def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | None = None,
+           motor_inertia_kgm2: float | None = None) -> Any:
     """The main chain identified on the air cut; with ``true_tm`` its transfer stage gets the
     plant's TRUE split m_M / m_tot, f_z and d / k in the two-mass mode (the rest identified,
-    regularisation as identified): the floor of the chain's own two-mass estimator."""
+    regularisation as identified): the floor of the chain's own two-mass estimator; with
+    ``motor_inertia_kgm2`` (rotor + screw / i^2, data-sheet values) identification holds the
+    split at it (transfer fit option ``motor_inertia_kgm2``)."""
     try:
         from spindlewatch.drive.estimate import estimate
         from spindlewatch.drive.identify import identify
     except ImportError as e:
         print(f"  main chain: not available ({e})")
         return None
-    res = identify(ident, machine)
+    opts = {} if motor_inertia_kgm2 is None else {
+        "transfer": {"motor_inertia_kgm2": motor_inertia_kgm2}}
+    res = identify(ident, machine, options=opts)
     model = res.model
     if true_tm is None:
-        print(f"  chain transfer stage (identified): {model.axes['x'].effects['transfer']}")
+        what = "identified" if motor_inertia_kgm2 is None else \
+            f"identified, motor inertia {motor_inertia_kgm2:g} kg m^2 given"
+        print(f"  chain transfer stage ({what}): {model.axes['x'].effects['transfer']}")
         for n in res.report.notes():
             if n.startswith("X/transfer") and "transmission" in n:
                 print(f"    {n}")
@@ -326,7 +332,7 @@ def run(plant: PlantParams) -> None:
     print(f"  fitted (observer): {p_obs[axis]}")
     print(f"  fitted (estimator): {p_est[axis]}")
     print(f"  fitted (two-mass): {tm[axis]}, DC part {p_dc[axis]}")
-    chain = chain_true = None
+    chain = chain_true = chain_js = None
     ct: Any = None
     tm_true = {axis: true_two_mass(machine, plant, axis)}
     print(f"  true two-mass (plant): {tm_true[axis]}")
@@ -334,6 +340,9 @@ def run(plant: PlantParams) -> None:
         ident = run_scenario("identification", machine, plant, 202, fs_out=FS)
         chain = _chain(ident, machine)
         chain_true = _chain(ident, machine, tm_true[axis])
+        mech = plant.axes[axis].mechanics
+        j_m = mech.motor_inertia_kgm2 + mech.screw_inertia_kgm2 / machine.axes[axis].gear_ratio ** 2
+        chain_js = _chain(ident, machine, motor_inertia_kgm2=j_m)
         try:
             ct = chain_two_mass(ident, machine, axis)
             print(f"  two-mass from the air cut (chain): {ct[1][axis]}")
@@ -342,6 +351,7 @@ def run(plant: PlantParams) -> None:
     rows: dict[str, list[dict[str, Any]]] = {"observer (seed 001)": [],
                                              "Dolen estimator": [], "Dolen + two-mass": [],
                                              "+ actual-speed friction": [], "main chain": [],
+                                             "chain, J_m from data sheet": [],
                                              "chain, TRUE two-mass": [],
                                              "air-cut params, RDFT 2-mass": [],
                                              "floor: TRUE two-mass": [],
@@ -360,6 +370,8 @@ def run(plant: PlantParams) -> None:
         rows["+ actual-speed friction"] += block_errors(tr, est3[axis], axis)
         if chain is not None:
             rows["main chain"] += block_errors(tr, chain(tr)[axis], axis)
+        if chain_js is not None:
+            rows["chain, J_m from data sheet"] += block_errors(tr, chain_js(tr)[axis], axis)
         if chain_true is not None:
             rows["chain, TRUE two-mass"] += block_errors(tr, chain_true(tr)[axis], axis)
         if ct is not None:

@@ -314,8 +314,17 @@ def test_two_mass_chunk_needs_its_warmup() -> None:
 
 # --- on the simulator: the example plant (two-mass) and its 100x stiffer variant ----------
 
+_AIR: dict[float, tuple[Trace, MachineDescription]] = {}
+
+
 def _simulated_air_cut(stiffness_factor: float) -> tuple[Trace, MachineDescription]:
-    """The ``identification`` air cut of examples/dmc850v at 2.5 kHz, X axis only."""
+    """The ``identification`` air cut of examples/dmc850v at 2.5 kHz, X axis only (cached)."""
+    if stiffness_factor not in _AIR:
+        _AIR[stiffness_factor] = _simulate_air_cut(stiffness_factor)
+    return _AIR[stiffness_factor]
+
+
+def _simulate_air_cut(stiffness_factor: float) -> tuple[Trace, MachineDescription]:
     from pathlib import Path
 
     from spindlewatch.simulate.plant_config import load_plant
@@ -360,3 +369,20 @@ def test_simulator_plant_selection(factor: float) -> None:
     assert fit.antiresonance_hz == pytest.approx(92.1, rel=0.2)
     assert fit.resonance_hz == pytest.approx(130.3, rel=0.2)
     assert fit.motor_share == pytest.approx(0.5, abs=0.1)
+
+
+def test_simulator_split_from_the_data_sheet_inertia() -> None:
+    # with the motor-side inertia known (rotor 2.5e-3 + screw 1.8e-3 kg m^2, the plant TOML's
+    # data-sheet values) the split is held: beta = J r / J_al = 0.508 (plant 0.499), and f_z
+    # = f_0 sqrt(1 - beta) follows from the well-determined resonance (f_0 138 Hz on seeds
+    # 202-206, plant 130 Hz): f_z 96.8-97.3 Hz there. Within 10 % of the plant's 92.1 Hz (the
+    # f_0 bias of the pre-sliding nuisances, +6 %, carries over)
+    tr, machine = _simulated_air_cut(1.0)
+    ax, cfg = tr.axes["x"], machine.axes["x"]
+    beta = 4.3e-3 * (2 * math.pi / 16.0) / 3.3256e-3
+    fit = identify_frf(ax.pos_set_mm * 1e-3, ax.pos_mm * 1e-3, ax.torque_nm * cfg.force_per_torque,
+                       FS, 1177.0, motor_share=beta)
+    assert fit is not None and fit.model == "two-mass"
+    assert fit.motor_share == beta
+    assert fit.antiresonance_hz == pytest.approx(92.1, rel=0.1)
+    assert fit.antiresonance_hz == pytest.approx(fit.resonance_hz * math.sqrt(1 - beta), rel=1e-9)

@@ -329,9 +329,11 @@ def rigid_accel_per_force(s: ComplexArray, m_tot: float, k_l: float, b_l: float
 
 
 def fit_frf(f: FloatArray, h: ComplexArray, coh: FloatArray, total_mass: float,
-            band_hz: tuple[float, float]) -> FrfFit:
+            band_hz: tuple[float, float], motor_share: float | None = None) -> FrfFit:
     """Fit the rigid and the two-mass model (:func:`two_mass_accel_per_force`) to the measured
     FRF on ``band_hz`` (bins with coherence >= FRF_MIN_COHERENCE) and select one.
+    ``motor_share``: beta = m_M / m_tot known (e.g. rotor and screw inertia from data sheets)
+    and held; else fitted (weakly determined, module doc).
 
     Misfit: relative complex error |H - H_model| / |H_model| weighted by the coherence's
     signal-to-noise ratio coh / (1 - coh) (the variance of a Welch FRF estimate scales as
@@ -370,25 +372,28 @@ def fit_frf(f: FloatArray, h: ComplexArray, coh: FloatArray, total_mass: float,
     cost_r = float(2.0 * sr.cost / n)
 
     def r_two(x: FloatArray) -> FloatArray:
-        k = float(np.exp(x[1])) * m * wref ** 2
-        return resid(two_mass_accel_per_force(s, m, x[0], k, x[2] * k / wref,
-                                              m * wref ** 2 * x[3], m * wref * x[4],
-                                              m * wref ** 2 * x[5], m * wref * x[6]))
+        b = x[0] if motor_share is None else motor_share
+        y = x if motor_share is None else np.concatenate([[b], x])
+        k = float(np.exp(y[1])) * m * wref ** 2
+        return resid(two_mass_accel_per_force(s, m, b, k, y[2] * k / wref,
+                                              m * wref ** 2 * y[3], m * wref * y[4],
+                                              m * wref ** 2 * y[5], m * wref * y[6]))
 
+    lo = np.array([0.02, np.log(1e-3), 0.0, -1.0, 0.0, 0.0, 0.0])
+    hi = np.array([0.98, np.log(1e4), 10.0, 10.0, 10.0, 10.0, 10.0])
+    free = slice(0, 7) if motor_share is None else slice(1, 7)
     best = None
     for fz_share in (0.2, 0.4, 0.75, 1.5, 3.0, 6.0):
-        for beta in (0.2, 0.5, 0.8):
+        for beta in ((0.2, 0.5, 0.8) if motor_share is None else (motor_share,)):
             k0 = beta * (fz_share * 2.0 * np.pi * band_hz[1]) ** 2 / wref ** 2
             x0 = np.array([beta, np.log(k0), 0.01, 0.01, 0.1, 0.0, 0.0])
-            sol = least_squares(r_two, x0, bounds=([0.02, np.log(1e-3), 0.0, -1.0, 0.0, 0.0, 0.0],
-                                                   [0.98, np.log(1e4), 10.0, 10.0, 10.0, 10.0,
-                                                    10.0]),
-                                x_scale="jac")
+            sol = least_squares(r_two, x0[free], bounds=(lo[free], hi[free]), x_scale="jac")
             if best is None or sol.cost < best.cost:
                 best = sol
     assert best is not None
-    beta, k = float(best.x[0]), float(np.exp(best.x[1])) * m * wref ** 2
-    d = float(best.x[2]) * k / wref
+    bx = best.x if motor_share is None else np.concatenate([[motor_share], best.x])
+    beta, k = float(bx[0]), float(np.exp(bx[1])) * m * wref ** 2
+    d = float(bx[2]) * k / wref
     m_m, m_l = beta * m, (1.0 - beta) * m
     fz = float(np.sqrt(k / m_m) / (2.0 * np.pi))
     f0 = float(np.sqrt(k * (1.0 / m_m + 1.0 / m_l)) / (2.0 * np.pi))
@@ -410,11 +415,12 @@ def fit_frf(f: FloatArray, h: ComplexArray, coh: FloatArray, total_mass: float,
 
 
 def identify_frf(pos_set_mm: FloatArray, pos_mm: FloatArray, force: FloatArray, fs: float,
-                 total_mass: float) -> FrfFit | None:
+                 total_mass: float, motor_share: float | None = None) -> FrfFit | None:
     """Closed-loop FRF of the axis from its chirp segment (:func:`excitation_window`) and the
     rigid / two-mass selection (:func:`fit_frf`); None when the trace has no test signal.
 
-    pos_set_mm, pos_mm : setpoint and actual load position [mm]; force : motor force or torque
+    pos_set_mm, pos_mm : setpoint and actual load position [mm]; motor_share : m_M / m_tot if
+    known (held in the fit), else None (fitted); force : motor force or torque
     (raw, friction included: the fit carries it as the nuisances); total_mass : the
     rigid inertia in the same force units per mm/s^2. Accelerations: central second
     differences, the load's divided by their gain (sin(wT/2) / (wT/2))^2 (the instrument's own
@@ -457,4 +463,4 @@ def identify_frf(pos_set_mm: FloatArray, pos_mm: FloatArray, force: FloatArray, 
         return None
     f_hi = float(f[top])
     band = (max(FRF_MIN_HZ, FRF_BAND_LOW_SHARE * f_hi), FRF_BAND_HIGH_SHARE * f_hi)
-    return fit_frf(f, h, coh, total_mass, band)
+    return fit_frf(f, h, coh, total_mass, band, motor_share)

@@ -355,7 +355,8 @@ def fit_transfer(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitt
             p, after, beta = pa, after_a, pa.setpoint_share
     frf_q: dict[str, float] = {}
     if p.lookahead_samples and fctx.options.get("two_mass", True):
-        p, frf_q = _fit_two_mass_mode(sig, p, notes)
+        j_m = fctx.options.get("motor_inertia_kgm2")
+        p, frf_q = _fit_two_mass_mode(sig, p, notes, None if j_m is None else float(j_m))
     q = {"inertia_kgm2": p.inertia_nm_per_mm_s2 / sig.config.motor_rad_per_mm,
          "setpoint_share": beta, "cutoff_hz": float(chosen),
          "lookahead_samples": float(p.lookahead_samples), "torque_noise_nm": noise_tau,
@@ -368,16 +369,31 @@ def fit_transfer(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitt
     return Fitted(p, q, notes)
 
 
-def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str]
+def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str],
+                       motor_inertia_kgm2: float | None = None
                        ) -> tuple[TransferParams, dict[str, float]]:
     """The two-mass mode on top of the time-aligned one where the closed-loop FRF of the air
     cut's chirp selects it (``two_mass.identify_frf`` on the raw torque, total inertia J_al);
-    else ``p`` unchanged. Returns the params and the FRF figures for the fit quality."""
+    else ``p`` unchanged. Returns the params and the FRF figures for the fit quality.
+
+    motor_inertia_kgm2 (fit option of the same name): the motor-side inertia at the motor
+    J_m + J_screw / i^2 [kg*m^2] from the data sheets, if known; it fixes the split
+    beta_2 = J r / J_al (r = motor_rad_per_mm), which the air cut determines only weakly, and
+    the FRF then gives f_z = f_0 sqrt(1 - beta_2)."""
     from spindlewatch.drive.two_mass import identify_frf
 
     axis = sig.axis.upper()
     j = p.taps_nm_per_mm_s2[0]
-    fit = identify_frf(sig.pos_set_mm, sig.pos_mm, sig.torque_nm, sig.fs, j)
+    share = None
+    if motor_inertia_kgm2 is not None:
+        share = motor_inertia_kgm2 * sig.config.motor_rad_per_mm / j
+        if not 0.0 < share < 1.0:
+            notes.append(f"motor_inertia_kgm2 {motor_inertia_kgm2:g} kg m^2 on {axis} is "
+                         f"{share:.2f} of the moved inertia {j / sig.config.motor_rad_per_mm:.4g}"
+                         " kg m^2 the air cut shows (must be a part of it: rotor + screw / i^2 "
+                         "at the motor): ignored, split fitted")
+            share = None
+    fit = identify_frf(sig.pos_set_mm, sig.pos_mm, sig.torque_nm, sig.fs, j, share)
     if fit is None:
         notes.append(f"no chirp/PRBS segment on {axis} (setpoint content above 10 Hz for >= 2 s):"
                      " transmission compliance not tested, rigid inverse")
