@@ -15,7 +15,8 @@ stage selects the two-mass or rigid inverse from the chirp's closed-loop FRF); "
 two-mass" is the same chain with the plant's own split and antiresonance in that stage (the
 floor of the chain's two-mass estimator). Evaluation seeds differ from the training seeds.
 Run: ``python -m benchmarks dolen`` (~15 min per plant on a loaded machine;
-``BENCH_DOLEN_PLANT=example|stiff``, ``BENCH_QUICK=1`` 3 speeds, ``BENCH_NO_FLOOR=1``).
+``BENCH_DOLEN_PLANT=example|stiff``, ``BENCH_QUICK=1`` 3 speeds, ``BENCH_NO_FLOOR=1``,
+``BENCH_DOLEN_IDENT_SEED=N`` the identification air cut's seed, default 202).
 """
 
 from __future__ import annotations
@@ -337,7 +338,9 @@ def run(plant: PlantParams) -> None:
     tm_true = {axis: true_two_mass(machine, plant, axis)}
     print(f"  true two-mass (plant): {tm_true[axis]}")
     if os.environ.get("BENCH_NO_CHAIN") != "1":
-        ident = run_scenario("identification", machine, plant, 202, fs_out=FS)
+        ident_seed = int(os.environ.get("BENCH_DOLEN_IDENT_SEED", "202"))
+        print(f"  identification air cut: seed {ident_seed}")
+        ident = run_scenario("identification", machine, plant, ident_seed, fs_out=FS)
         chain = _chain(ident, machine)
         chain_true = _chain(ident, machine, tm_true[axis])
         mech = plant.axes[axis].mechanics
