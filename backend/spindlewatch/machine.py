@@ -47,6 +47,9 @@ class AxisConfig:
     moves : whether the axis moves the workpiece or the tool
     vertical : carries a weight against gravity
     efficiency : eta of the screw/belt transmission [-], 0 < eta <= 1
+    motor_inertia_kgm2 : optional data-sheet inertia on the motor side of the transmission
+        compliance, at the motor shaft: rotor (+ brake) + screw / i^2 [kg*m^2]. It fixes the
+        two-mass split the air cut determines only weakly (drive transfer stage, docs/drive.md).
     """
 
     screw_lead_mm: float
@@ -54,6 +57,7 @@ class AxisConfig:
     moves: Moves
     vertical: bool = False
     efficiency: float = 0.9
+    motor_inertia_kgm2: float | None = None
 
     @property
     def force_per_torque(self) -> float:
@@ -110,6 +114,8 @@ class MachineDescription:
                     moves=spec["moves"],
                     vertical=bool(spec.get("vertical", False)),
                     efficiency=float(spec.get("efficiency", 0.9)),
+                    motor_inertia_kgm2=(None if "motor_inertia_kgm2" not in spec
+                                        else float(spec["motor_inertia_kgm2"])),
                 )
         spindle = d.get("spindle")
         if spindle is not None and not isinstance(spindle, Mapping):
@@ -141,7 +147,9 @@ class MachineDescription:
         out: dict[str, Any] = {"name": self.name, "sample_rate_hz": self.sample_rate_hz}
         out["axes"] = {
             a: {"screw_lead_mm": c.screw_lead_mm, "gear_ratio": c.gear_ratio, "moves": c.moves,
-                "vertical": c.vertical, "efficiency": c.efficiency}
+                "vertical": c.vertical, "efficiency": c.efficiency,
+                **({} if c.motor_inertia_kgm2 is None
+                   else {"motor_inertia_kgm2": c.motor_inertia_kgm2})}
             for a, c in self.axes.items()
         }
         if self.spindle is not None:
@@ -165,12 +173,14 @@ def _axis_problems(where: str, spec: Mapping[str, Any]) -> list[str]:
     num("screw_lead_mm", 0.5, 100.0)
     num("gear_ratio", 1.0, 100.0)
     num("efficiency", 0.05, 1.0, required=False)
+    num("motor_inertia_kgm2", 1e-6, 10.0, required=False)
     if spec.get("moves") not in ("workpiece", "tool"):
         got = spec.get("moves")
         problems.append(f'{where}.moves: must be "workpiece" or "tool", got {got!r}')
     if "vertical" in spec and not isinstance(spec["vertical"], bool):
         problems.append(f"{where}.vertical: must be true or false")
-    known = {"screw_lead_mm", "gear_ratio", "moves", "vertical", "efficiency"}
+    known = {"screw_lead_mm", "gear_ratio", "moves", "vertical", "efficiency",
+             "motor_inertia_kgm2"}
     for k in spec:
         if k not in known:
             problems.append(f"{where}.{k}: unknown key; known keys are {', '.join(sorted(known))}")

@@ -386,3 +386,31 @@ def test_simulator_split_from_the_data_sheet_inertia() -> None:
     assert fit.motor_share == beta
     assert fit.antiresonance_hz == pytest.approx(92.1, rel=0.1)
     assert fit.antiresonance_hz == pytest.approx(fit.resonance_hz * math.sqrt(1 - beta), rel=1e-9)
+
+
+def test_machine_description_inertia_reaches_the_transfer_fit() -> None:
+    # the data-sheet inertia given as the machine TOML's axis key (not as a Python fit option)
+    # holds the split of the identified transfer stage: beta = J_m r / J_al with J_al the
+    # stage's own fitted inertia, exactly (the FRF fit keeps a given share)
+    from spindlewatch.drive.identify import identify
+
+    tr, machine = _simulated_air_cut(1.0)
+    d = machine.to_dict()
+    d["axes"]["x"]["motor_inertia_kgm2"] = 4.3e-3
+    with_sheet = MachineDescription.from_dict(d)
+    assert MachineDescription.from_dict(with_sheet.to_dict()) == with_sheet
+    tp = identify(tr, with_sheet).model.axes["x"].effects["transfer"]
+    r = with_sheet.axes["x"].motor_rad_per_mm
+    assert tp.antiresonance_hz > 0.0
+    assert tp.motor_share == pytest.approx(4.3e-3 * r / tp.taps_nm_per_mm_s2[0], rel=1e-9)
+    # the f_z it gives: 96.8-97.3 Hz on seeds 202-206 (plant 92.1 Hz; see the test above)
+    assert tp.antiresonance_hz == pytest.approx(92.1, rel=0.1)
+
+
+def test_machine_description_rejects_an_implausible_inertia() -> None:
+    from spindlewatch.machine import MachineDescriptionError
+
+    d = MachineDescription.load("examples/dmc850v.toml").to_dict()
+    d["axes"]["y"]["motor_inertia_kgm2"] = -1.0
+    with pytest.raises(MachineDescriptionError, match=r"axes\.y\.motor_inertia_kgm2"):
+        MachineDescription.from_dict(d)

@@ -355,7 +355,7 @@ def fit_transfer(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitt
             p, after, beta = pa, after_a, pa.setpoint_share
     frf_q: dict[str, float] = {}
     if p.lookahead_samples and fctx.options.get("two_mass", True):
-        j_m = fctx.options.get("motor_inertia_kgm2")
+        j_m = fctx.options.get("motor_inertia_kgm2", sig.config.motor_inertia_kgm2)
         p, frf_q = _fit_two_mass_mode(sig, p, notes, None if j_m is None else float(j_m))
     q = {"inertia_kgm2": p.inertia_nm_per_mm_s2 / sig.config.motor_rad_per_mm,
          "setpoint_share": beta, "cutoff_hz": float(chosen),
@@ -376,7 +376,8 @@ def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str],
     cut's chirp selects it (``two_mass.identify_frf`` on the raw torque, total inertia J_al);
     else ``p`` unchanged. Returns the params and the FRF figures for the fit quality.
 
-    motor_inertia_kgm2 (fit option of the same name): the motor-side inertia at the motor
+    motor_inertia_kgm2 (fit option of the same name, else the machine description's axis key
+    ``motor_inertia_kgm2``): the motor-side inertia at the motor
     J_m + J_screw / i^2 [kg*m^2] from the data sheets, if known; it fixes the split
     beta_2 = J r / J_al (r = motor_rad_per_mm), which the air cut determines only weakly, and
     the FRF then gives f_z = f_0 sqrt(1 - beta_2)."""
