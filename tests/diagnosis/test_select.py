@@ -259,3 +259,42 @@ def test_pass_level_offsets_are_not_an_effect(mill_sig: AxisSignals, cfg: AxisCo
     old = evaluate(res, BASE, NAMES, nuisance=nuisance_design(res, BASE, inertia=False),
                    fit_options=fit_options(res, BASE), options=SelectOptions(run_level=1e-9))
     assert old[0].significant and old[0].name == "thermal_drift" and old[0].gain > 0.3
+
+
+def test_air_cut_effect_confined_to_few_runs_is_named(cfg: AxisConfig) -> None:
+    """On an air cut a Stribeck hump (A = 0.05 N*m, v_S = 0.6 mm/s) lives in the 2 slow
+    passes (0.4 mm/s) of 30: a paired t over all runs has little power for it (the
+    per-run SSE the effect explains, t computed below, stays under t_{0.975,J-1} ~ 2.0),
+    so the run test is applied against a reference force only (module doc) and the effect is
+    named here by the CV rule (held-out gain ~12 % of a gap that is mostly the 0.02 N*m noise
+    of the 28 fast passes); with the run test on air cuts too it gets a run t (2.36, 30 runs)
+    and only the noise of the fast runs carries it over the quantile."""
+    from scipy.stats import t as student_t
+
+    speeds = (0.4, *(float(v) for v in np.linspace(3.0, 25.0, 14)))
+    v_parts: list[np.ndarray] = []
+    ramp = np.linspace(0.0, 1.0, int(0.1 * FS))  # >= 4 mm/s^2: ramps are no constant-speed rows
+    for v in speeds:
+        for s in (1.0, -1.0):
+            hold = int((6.0 if v < 1.0 else 3.0) * FS)
+            v_parts += [s * v * ramp, np.full(hold, s * v), s * v * ramp[::-1],
+                        np.zeros(int(0.5 * FS))]
+    v_set = np.concatenate(v_parts)
+    x = np.concatenate([[0.0], np.cumsum(v_set[:-1]) / FS])
+    sig = AxisSignals.from_arrays(np.arange(x.size) / FS, x, x, np.zeros_like(x), cfg, fs=FS)
+    s = direction_sign(sig.v_act, EPS)
+    hump = 0.05 * s * np.exp(-np.abs(sig.v_act) / 0.6)
+    e = hump + np.random.default_rng(21).normal(0.0, 0.02, sig.n)
+    moving = np.abs(sig.v_set) > 1e-9
+    res = AxisResidual("x", sig, e, e, None, {}, moving, {})
+    evs = evaluate(res, BASE, NAMES, nuisance=nuisance_design(res, BASE, inertia=False),
+                   fit_options=fit_options(res, BASE))
+    assert evs[0].name == "stribeck_friction" and evs[0].significant, [
+        (ev.name, ev.gain, ev.significant) for ev in evs]
+    assert evs[0].run_t is None
+    const = res.quasi_static_rows()
+    lab = runs_of(const)
+    d = np.bincount(lab[const], weights=hump[const] ** 2)
+    t = d.mean() / (d.std(ddof=1) / math.sqrt(d.size))
+    assert d.size >= 2 * len(speeds)  # a pass may split where its ramp is slower than 1 mm/s^2
+    assert t < float(student_t.ppf(0.975, d.size - 1))

@@ -23,9 +23,10 @@ is seen in more than one held-out part of the record. The block t statistic is r
 required (a large effect concentrated in the fast or the slow moves gives a few very large block
 differences and so a modest t: 98 % held-out gain on a mass mismatch came with t = 1.9).
 
-Friction-like candidates (judged on the quasi-static rows) must moreover pass a paired t test
-over the RUNS of those rows (maximal stretches of consecutive judged samples: the constant-speed
-segments between transients), one-sided at ``run_level`` (97.5 %)::
+Against a reference force, friction-like candidates (judged on the quasi-static rows) must
+moreover pass a paired t test over the RUNS of those rows (maximal stretches of consecutive
+judged samples: the constant-speed segments between transients), one-sided at ``run_level``
+(97.5 %)::
 
     d_j = sum_run j (r_base^2 - r_cand^2),   t = mean(d) / (std(d) / sqrt(J)) >= t_{0.975, J-1}
 
@@ -38,8 +39,13 @@ offset per cutting pass (+4.0 and +2.4 N on 2 of 5 passes, the estimate of F_per
 there, times mu); thermal_drift then took 30 % of the quasi-static SSE in every fold (named as a
 second effect in 4 of 8 hidden load-friction cases, Stribeck in 2). Consecutive segments are
 separated by a transient or a standstill and share no run-level error, so they are the
-independent units. Hidden effects on the air cut (J = 73-77 runs): t = 4.3-8.1, well above
-t_{0.975,72} = 1.99.
+independent units. Not on air cuts: there the per-run level is the plant's own torque (a level
+that changes from run to run is what thermal drift or position friction IS), no other axis's
+estimate enters the gap, and an effect confined to a few runs is the rule, for which a t over
+all runs has little power: a Stribeck hump at v_S = 0.6 mm/s lives in the 4 slow sweeps of 73
+runs and gave t = 1.76 < 1.99 with a 39 % held-out gain positive in all 5 folds (the 200 s 3-axis
+`bench_time` trace of benchmarks/bench_diagnosis.py, named before the test, missed with it).
+Hidden effects on the single-axis air cuts (J = 73-77 runs): t = 4.3-8.1.
 
 A candidate that re-estimates a parameter the given model already has (``inertia_mismatch``:
 the added inertia dJ against the model's J; mode fixed) must moreover show a change beyond the
@@ -317,7 +323,7 @@ def evaluate(res: AxisResidual, base: Mapping[str, Any], names: Sequence[str], *
         sig_ok = (gain >= options.min_gain and min(fgains) >= -options.max_fold_loss
                   and sum(g >= options.fold_gain for g in fgains) >= options.min_folds)
         run_t, n_runs = None, 0
-        if cand.rows == "const":
+        if cand.rows == "const" and res.mode == "reference_force":
             run_t, n_runs, run_ok = run_t_test(base_r, cand_r, rows, options.run_level)
             sig_ok = sig_ok and run_ok
         summary = cand.summary(p_all, sig.config, base)
