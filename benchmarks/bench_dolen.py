@@ -13,7 +13,9 @@ simulated drives"); the observer from the light (1 kN) runs without load terms, 
 all levels. The chain is identified on the ``identification`` air-cut scenario (its transfer
 stage selects the two-mass or rigid inverse from the chirp's closed-loop FRF); "chain, TRUE
 two-mass" is the same chain with the plant's own split and antiresonance in that stage (the
-floor of the chain's two-mass estimator). Evaluation seeds differ from the training seeds.
+floor of the chain's two-mass estimator, regularised at zeta_r 0.1 as identified); "chain, TRUE
+incl. zeta" also with the plant's damping (the cost of the regularisation, docs/drive.md).
+Evaluation seeds differ from the training seeds.
 Run: ``python -m benchmarks dolen`` (~15 min per plant on a loaded machine;
 ``BENCH_DOLEN_PLANT=example|stiff``, ``BENCH_QUICK=1`` 3 speeds, ``BENCH_NO_FLOOR=1``,
 ``BENCH_DOLEN_IDENT_SEED=N`` the identification air cut's seed, default 202).
@@ -76,10 +78,11 @@ def block_errors(trace: Trace, est: np.ndarray, axis: str) -> list[dict[str, Any
 
 
 def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | None = None,
-           motor_inertia_kgm2: float | None = None) -> Any:
+           motor_inertia_kgm2: float | None = None, plant_damping: bool = False) -> Any:
     """The main chain identified on the air cut; with ``true_tm`` its transfer stage gets the
     plant's TRUE split m_M / m_tot, f_z and d / k in the two-mass mode (the rest identified,
-    regularisation as identified): the floor of the chain's own two-mass estimator; with
+    regularisation as identified; with ``plant_damping`` the plant's own zeta instead): the
+    floor of the chain's own two-mass estimator; with
     ``motor_inertia_kgm2`` (rotor + screw / i^2, data-sheet values) identification holds the
     split at it (transfer fit option ``motor_inertia_kgm2``)."""
     try:
@@ -106,6 +109,9 @@ def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | N
                      motor_share=true_tm.motor_mass_kg / (true_tm.motor_mass_kg
                                                           + true_tm.load_mass_kg),
                      tau_s=float(true_tm.tau_s), lookahead_samples=2)
+        if plant_damping:
+            # the plant's d / (2 sqrt(k m_M)) = tau w_z / 2 instead of the regularised zeta_r
+            tp = replace(tp, zeta_z=float(true_tm.tau_s) * np.pi * true_tm.antiresonance_hz)
         model = replace(model, axes={**model.axes,
                                      "x": replace(ax, effects={**ax.effects, "transfer": tp})})
         print(f"  chain transfer stage (TRUE two-mass): {tp}")
@@ -333,7 +339,7 @@ def run(plant: PlantParams) -> None:
     print(f"  fitted (observer): {p_obs[axis]}")
     print(f"  fitted (estimator): {p_est[axis]}")
     print(f"  fitted (two-mass): {tm[axis]}, DC part {p_dc[axis]}")
-    chain = chain_true = chain_js = None
+    chain = chain_true = chain_true_d = chain_js = None
     ct: Any = None
     tm_true = {axis: true_two_mass(machine, plant, axis)}
     print(f"  true two-mass (plant): {tm_true[axis]}")
@@ -343,6 +349,7 @@ def run(plant: PlantParams) -> None:
         ident = run_scenario("identification", machine, plant, ident_seed, fs_out=FS)
         chain = _chain(ident, machine)
         chain_true = _chain(ident, machine, tm_true[axis])
+        chain_true_d = _chain(ident, machine, tm_true[axis], plant_damping=True)
         mech = plant.axes[axis].mechanics
         j_m = mech.motor_inertia_kgm2 + mech.screw_inertia_kgm2 / machine.axes[axis].gear_ratio ** 2
         chain_js = _chain(ident, machine, motor_inertia_kgm2=j_m)
@@ -356,6 +363,7 @@ def run(plant: PlantParams) -> None:
                                              "+ actual-speed friction": [], "main chain": [],
                                              "chain, J_m from data sheet": [],
                                              "chain, TRUE two-mass": [],
+                                             "chain, TRUE incl. zeta": [],
                                              "air-cut params, RDFT 2-mass": [],
                                              "floor: TRUE two-mass": [],
                                              "floor: TRUE states": []}
@@ -377,6 +385,8 @@ def run(plant: PlantParams) -> None:
             rows["chain, J_m from data sheet"] += block_errors(tr, chain_js(tr)[axis], axis)
         if chain_true is not None:
             rows["chain, TRUE two-mass"] += block_errors(tr, chain_true(tr)[axis], axis)
+        if chain_true_d is not None:
+            rows["chain, TRUE incl. zeta"] += block_errors(tr, chain_true_d(tr)[axis], axis)
         if ct is not None:
             est5 = estimate_dolen(tr, machine, ct[0], teeth=int(tr.meta["teeth"]),
                                   compliance=ct[1])

@@ -22,7 +22,12 @@ from hypothesis import strategies as st
 from scipy.signal import cont2discrete, dlsim
 
 from spindlewatch.drive.effects.base import ChainContext, params_from_dict, params_to_dict
-from spindlewatch.drive.effects.transfer import ZETA_MIN, TransferParams
+from spindlewatch.drive.effects.transfer import (
+    ZETA_MIN,
+    ZETA_REG,
+    TransferParams,
+    inverse_damping,
+)
 from spindlewatch.drive.estimate import estimate, model_lookahead_samples, model_warmup_samples
 from spindlewatch.drive.model import AxisModel, DriveModel
 from spindlewatch.drive.signals import AxisSignals
@@ -212,7 +217,10 @@ KF = CFG.force_per_torque  # [N per N*m]
 J_TOT = (M_M + M_L) / KF * 1e-3  # [N*m per mm/s^2]
 
 
-def _two_mass_params(k: float = K_EX, zeta: float = ZETA_MIN) -> TransferParams:
+ZETA_Z = ZETA * math.sqrt(M_L / (M_M + M_L))  # d / (2 sqrt(k m_M)) of G^-1 [-]: 0.035
+
+
+def _two_mass_params(k: float = K_EX, zeta: float = ZETA_Z) -> TransferParams:
     fz = math.sqrt(k / M_M) / (2 * math.pi)
     return TransferParams((J_TOT,), 0.125 * FS, 0.0, 2, fz, M_M / (M_M + M_L), zeta,
                           _damping(k) / k)
@@ -246,12 +254,14 @@ def test_two_mass_inverse_recovers_the_process_force() -> None:
         return float(np.sqrt(np.mean(e * e) / np.mean(ref[steady] ** 2)))
 
     rigid = replace(_two_mass_params(), antiresonance_hz=0.0)
-    # true parameters (no friction, no noise but the 0.1 um quantisation): within 12 %
-    # (measured 9.0 %): the regularisation zeta_r = 0.1 instead of the plant's 0.035 turns the
-    # 40 Hz component by ~4 deg, plus the aligned FIR's gain 1.03 at 160 Hz and the
-    # quantisation noise through m_L a_al; the rigid inverse subtracts the whole mass above
-    # f_z and is off by > 50 % (measured 105 %)
-    assert rel(force(_two_mass_params())) < 0.12
+    # true parameters (no friction, no noise but the 0.1 um quantisation): within 8 %
+    # (measured 6.6 %: the aligned FIR's gain 1.03 at 160 Hz and the quantisation noise
+    # through m_L a_al); damped at 0.1 instead of the plant's 0.035 (the former
+    # regularisation) the 40 Hz component turns by ~4 deg: measured 9.0 %, asserted >= 1.2x;
+    # the rigid inverse subtracts the whole mass above f_z and is off by > 50 % (measured 105 %)
+    exact = rel(force(_two_mass_params()))
+    assert exact < 0.08
+    assert rel(force(_two_mass_params(zeta=0.1))) > 1.2 * exact
     assert rel(force(rigid)) > 0.5
 
 
@@ -263,8 +273,13 @@ def test_old_model_files_load_as_the_rigid_mode() -> None:
     assert not p.two_mass and p.warmup_s == 1.1
     q = _two_mass_params()
     assert params_from_dict(TransferParams, params_to_dict(q)) == q
-    assert q.warmup_s == pytest.approx(1.1 + math.log(1e12) / (ZETA_MIN * 2 * math.pi
+    assert q.warmup_s == pytest.approx(1.1 + math.log(1e12) / (ZETA_Z * 2 * math.pi
                                                                * q.antiresonance_hz))
+    # below ZETA_MIN the damping is held at it (memory bound)
+    r = replace(q, zeta_z=0.0)
+    assert r.warmup_s == pytest.approx(1.1 + math.log(1e12) / (ZETA_MIN * 2 * math.pi
+                                                               * q.antiresonance_hz))
+    assert r.warmup_s <= TransferParams.max_warmup_s
 
 
 _CH: dict[str, Any] = {}
@@ -307,7 +322,7 @@ def test_two_mass_chunk_needs_its_warmup() -> None:
     model, machine, tr, whole = _chunk_setup()
     w = model_warmup_samples(model, FS, None)
     a = w + int(0.4 * FS)
-    short = 20  # samples of warm-up: G^-1 (decay 17 ms at zeta 0.1) has not forgotten
+    short = 20  # samples of warm-up: G^-1 (decay 49 ms at zeta 0.035) has not forgotten
     got = estimate(tr.slice(a - short, a + 500), machine, model, stalled=None).force_n["x"]
     assert float(np.max(np.abs(got[short:short + 400] - whole[a:a + 400]))) > 1e-6
 
@@ -405,6 +420,20 @@ def test_machine_description_inertia_reaches_the_transfer_fit() -> None:
     assert tp.motor_share == pytest.approx(4.3e-3 * r / tp.taps_nm_per_mm_s2[0], rel=1e-9)
     # the f_z it gives: 96.8-97.3 Hz on seeds 202-206 (plant 92.1 Hz; see the test above)
     assert tp.antiresonance_hz == pytest.approx(92.1, rel=0.1)
+    # G^-1 regularised: the fitted zeta = tau w_z / 2 = d / (2 sqrt(k m_M)) (measured 0.066,
+    # plant 0.035) raised to ZETA_REG
+    zeta_fit = tp.tau_s * math.pi * tp.antiresonance_hz
+    assert ZETA_MIN < zeta_fit < ZETA_REG
+    assert tp.zeta_z == ZETA_REG
+
+
+def test_inverse_damping_and_its_memory_bound() -> None:
+    assert inverse_damping(0.035) == ZETA_REG
+    assert inverse_damping(0.2) == 0.2
+    # a given zeta below ZETA_REG (a known plant damping) is used down to ZETA_MIN
+    q = _two_mass_params()
+    assert q.warmup_s == pytest.approx(1.1 + math.log(1e12) / (ZETA_Z * 2 * math.pi
+                                                               * q.antiresonance_hz))
 
 
 def test_machine_description_rejects_an_implausible_inertia() -> None:

@@ -67,10 +67,23 @@ J_M = beta_2 J_al, J_L = (1 - beta_2) J_al, and
 
 G^-1 is the motor mass resonating on the spring against the held load: causal, discretised by
 Tustin prewarped at w_z (exact antiresonance frequency, no delay), started in the steady state
-of its first input. Regularisation: zeta_r = max(zeta_fit, ZETA_MIN = 0.1), i.e. at most
-1 / (2 zeta_r) = 5x amplification at w_z, where the motor torque carries no information about
-the load force; the fitted zeta (0.06 on the example plant) would amplify 8x an antiresonance
-the chirp identifies only to 2-13 % (below). Where the tooth frequency lies above w_z the speed
+of its first input. Damping (``inverse_damping``): the identification sets zeta_r =
+max(zeta_fit, ZETA_REG = 0.1), i.e. at most 1 / (2 zeta_r) = 5x amplification at w_z, where
+the motor torque carries no information about the load force: f_z is known only to -27 ...
++16 % across air cuts with the split fitted (67-107 Hz, plant 92.1 Hz) and +5 % with it held
+at the data-sheet inertia, and the fitted zeta (0.045-0.067, plant 0.035) would put a sharp
+peak at a possibly wrong frequency (measured: zeta_fit instead of 0.1 gave 20.5 % instead of
+20.0 % on air cut 202, 30.0 % against 30.1 % with the split held, docs/drive.md). Parameters
+with a smaller zeta_z (known plant damping) are used as given down to ZETA_MIN = 0.02, which
+only bounds the memory (ln(1e12) / (zeta_r w_z) <= 44 s at MIN_ANTIRESONANCE_HZ, inside
+estimate.WARMUP_S). The price of the regularisation: a damping above the plant's biases the
+inverse over +-zeta_r f_z around w_z, where the load-side spring force is several times the
+process force (F_s ~ F / (1 - (f / f_z)^2) with the motor held: 4x at 80 Hz on the example
+plant), so its gain loss and phase lag there are magnified: with the TRUE split and f_z,
+zeta_r 0.1 instead of the plant's 0.035 gave 0.48 instead of 0.75 of the 80 Hz tooth harmonic
+(floor 1: 0.76); and it is why an f_z below the plant's (a larger split on the valley of
+equal f_0) did better: that raises |G^-1| below f_z again (docs/drive.md, "Why an f_z below
+the plant's helps"). Where the tooth frequency lies above w_z the speed
 loop holds the motor and only m_L a_L belongs to the load: (*) subtracts just that, where the
 rigid inverse subtracted the whole mass (the over-correction at 120-160 Hz, docs/drive.md).
 Identified only where the closed-loop FRF of the air cut's chirp selects the two-mass model
@@ -110,8 +123,12 @@ LOOKAHEAD = 2
 ALIGNED_PAST = 6
 ALIGNED_BAND = 0.168
 ALIGNED_NOISE_WEIGHT = 0.03
-ZETA_MIN = 0.1
-"""Least damping of the two-mode inverse G^-1 at the antiresonance [-] (regularisation)."""
+ZETA_MIN = 0.02
+"""Least damping of the two-mass inverse G^-1 [-]: bounds its memory ln(1e12) / (zeta w_z)
+(44 s at MIN_ANTIRESONANCE_HZ); not a regularisation (module doc)."""
+ZETA_REG = 0.1
+"""Least damping the identification gives G^-1 [-]: the regularisation against the weakly
+determined f_z (module doc)."""
 MIN_ANTIRESONANCE_HZ = 5.0
 """Lowest admissible antiresonance [Hz] (bounds the memory of G^-1)."""
 
@@ -173,6 +190,12 @@ def _inverse_g_coeffs(wz: float, zeta: float, tau: float, fs: float
     return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64)
 
 
+def inverse_damping(zeta_fit: float) -> float:
+    """zeta_r of G^-1 the identification sets [-] (module doc): the fitted damping of the
+    spring, at least ZETA_REG (regularisation against a weakly determined f_z)."""
+    return max(float(zeta_fit), ZETA_REG)
+
+
 def _lagged(x: FloatArray, n_taps: int) -> FloatArray:
     cols = [x]
     for k in range(1, n_taps):
@@ -197,12 +220,13 @@ class TransferParams:
     2 the time-aligned mode (taps[0] = J_al on ``aligned_accel``, no LP) [-];
     two-mass mode (module doc, needs lookahead 2): antiresonance_hz f_z [Hz] (0: rigid, the
     default, so model files written before it load unchanged), motor_share beta_2 = m_M / m_tot
-    [-], zeta_z : zeta_r of G^-1 [-] (>= ZETA_MIN), tau_s : d / k [s]."""
+    [-], zeta_z : zeta_r of G^-1 [-] (identified >= ZETA_REG; used >= ZETA_MIN), tau_s :
+    d / k [s]."""
 
     name: ClassVar[str] = "transfer"
     # Butterworth at fc >= 6 Hz: decay rate 0.707*2*pi*6 = 26.7 1/s -> 1e-12 within 1.1 s;
-    # G^-1 decays as exp(-zeta w_z t): ln(1e12) / (0.1 * 2 pi * 5 Hz) = 8.8 s at the bounds
-    max_warmup_s: ClassVar[float] = 1.1 + 8.8
+    # G^-1 decays as exp(-zeta w_z t): ln(1e12) / (0.02 * 2 pi * 5 Hz) = 44.0 s at the bounds
+    max_warmup_s: ClassVar[float] = 1.1 + 44.0
 
     taps_nm_per_mm_s2: tuple[float, ...]
     cutoff_hz: float
@@ -210,7 +234,7 @@ class TransferParams:
     lookahead_samples: int = 0
     antiresonance_hz: float = 0.0
     motor_share: float = 0.0
-    zeta_z: float = ZETA_MIN
+    zeta_z: float = ZETA_REG
     tau_s: float = 0.0
 
     @property
@@ -420,11 +444,12 @@ def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str],
         notes.append(f"transmission on {axis}: two-mass antiresonance {fit.antiresonance_hz:.0f}"
                      f" Hz outside {MIN_ANTIRESONANCE_HZ:g} Hz ... 0.45 fs: rigid inverse kept")
         return p, q
+    zeta_r = inverse_damping(fit.zeta_z)
     notes.append(f"two-mass transmission on {axis}: f_z {fit.antiresonance_hz:.1f} Hz, f_0 "
                  f"{fit.resonance_hz:.1f} Hz, motor share {fit.motor_share:.2f} ({fit.reason}); "
-                 f"inverse regularised at zeta {max(fit.zeta_z, ZETA_MIN):.2f}")
+                 f"inverse regularised at zeta {zeta_r:.2f}")
     return replace(p, antiresonance_hz=fit.antiresonance_hz, motor_share=fit.motor_share,
-                   zeta_z=max(fit.zeta_z, ZETA_MIN), tau_s=fit.tau_s), q
+                   zeta_z=zeta_r, tau_s=fit.tau_s), q
 
 
 def _zp(x: FloatArray, fs: float) -> FloatArray:
