@@ -26,6 +26,8 @@ from spindlewatch.drive.effects.transfer import (
     ZETA_MIN,
     ZETA_REG,
     TransferParams,
+    aligned_accel,
+    aligned_accel_taps,
     inverse_damping,
 )
 from spindlewatch.drive.estimate import estimate, model_lookahead_samples, model_warmup_samples
@@ -254,15 +256,56 @@ def test_two_mass_inverse_recovers_the_process_force() -> None:
         return float(np.sqrt(np.mean(e * e) / np.mean(ref[steady] ** 2)))
 
     rigid = replace(_two_mass_params(), antiresonance_hz=0.0)
-    # true parameters (no friction, no noise but the 0.1 um quantisation): within 8 %
-    # (measured 6.6 %: the aligned FIR's gain 1.03 at 160 Hz and the quantisation noise
-    # through m_L a_al); damped at 0.1 instead of the plant's 0.035 (the former
-    # regularisation) the 40 Hz component turns by ~4 deg: measured 9.0 %, asserted >= 1.2x;
-    # the rigid inverse subtracts the whole mass above f_z and is off by > 50 % (measured 105 %)
+    # true parameters (no friction, no noise but the 0.1 um quantisation): within 6 %
+    # (measured 4.8 %: the aligned FIR pinned at f_z is 0.4 % / -0.8 deg off at 160 Hz, plus
+    # the quantisation noise through m_L a_al; 6.6 % with the unpinned FIR); damped at 0.1
+    # instead of the plant's 0.035 (the identification's regularisation) the 40 Hz component
+    # turns by ~4 deg: measured 8.3 %, asserted >= 1.2x; the rigid inverse subtracts the whole
+    # mass above f_z and is off by > 50 % (measured 105 %)
     exact = rel(force(_two_mass_params()))
-    assert exact < 0.08
+    assert exact < 0.06
     assert rel(force(_two_mass_params(zeta=0.1))) > 1.2 * exact
     assert rel(force(rigid)) > 0.5
+
+
+def test_two_mass_inverse_near_the_antiresonance() -> None:
+    # an 80 Hz process force, 13 % below f_z = 92 Hz, where the spring force is ~4x the process
+    # force and G^-1 ~4: an acceleration error eps becomes ~15 eps of force; the FIR pinned
+    # exact at f_z (module doc) recovers it within 9 % (measured 6.2 %; the unpinned FIR,
+    # +4 deg / +1.1 % at 80 Hz, gave 19.5 %)
+    t = np.arange(int(3.0 * FS)) / FS
+    xs = 5e-3 * t
+    ref = 800.0 + 1000.0 * np.cos(2 * np.pi * 80.0 * t + 0.3)
+    f, x = simulate(K_EX, xs, ref, seed=3, noise_n=0.0)
+    sig = AxisSignals.from_arrays(t, x * 1e3, xs * 1e3, f / KF, CFG, fs=FS)
+    p = _two_mass_params()
+    tau = sig.torque_nm
+    est = (tau - p.predict(sig, ChainContext(tau, {}))) * KF
+    e = (est - ref)[t > 1.0]
+    assert float(np.sqrt(np.mean(e * e) / np.mean(ref[t > 1.0] ** 2))) < 0.09
+    # the pinned FIR against the closed form -w^2 at f_z (to rounding) and its constraints
+    g = np.asarray(aligned_accel_taps(exact_at=p.antiresonance_hz / FS))
+    k = np.arange(-2, g.size - 2)
+    wz = 2 * math.pi * p.antiresonance_hz / FS
+    assert abs(np.sum(g * np.exp(-1j * wz * k)) + wz * wz) < 1e-9 * wz * wz
+    assert abs(np.sum(g)) < 1e-12 and abs(np.sum(k * g)) < 1e-11
+    assert np.sum(k * k * g) == pytest.approx(2.0, abs=1e-10)
+
+
+def test_pinned_acceleration_only_inside_the_fir_band() -> None:
+    # f_z above ALIGNED_BAND fs (420 Hz at 2.5 kHz): the plain aligned FIR (pinning there has
+    # noise gain 2.8 at 0.37 fs instead of 0.56); below it the pinned one
+    t, xs, f, x = _process_run()
+    sig = AxisSignals.from_arrays(t, x * 1e3, xs * 1e3, f / KF, CFG, fs=FS)
+    tau = sig.torque_nm
+    for fz, pinned in ((500.0, False), (92.0, True)):
+        p = replace(_two_mass_params(), antiresonance_hz=fz)
+        a = aligned_accel(sig.pos_mm, FS, 2, exact_at_hz=fz if pinned else 0.0)
+        j = p.taps_nm_per_mm_s2[0]
+        jm = p.motor_share * j
+        want = tau - (p.inverse_g(tau - jm * a, FS) - (j - jm) * a)
+        got = p.predict(sig, ChainContext(tau, {}))
+        assert float(np.max(np.abs(got - want))) <= 1e-12 * float(np.max(np.abs(tau)))
 
 
 def test_old_model_files_load_as_the_rigid_mode() -> None:

@@ -65,6 +65,19 @@ J_M = beta_2 J_al, J_L = (1 - beta_2) J_al, and
 
     tau_p = G^-1 (u - J_M a_al) - J_L a_al,   tau_t = r - tau_p                      [N*m]
 
+a_al here is the aligned FIR with two more constraints: exact (-w_z^2, no phase) at f_z
+(``aligned_accel_taps(exact_at=f_z / fs)``; same taps, lookahead and memory, noise gain 0.57
+against 0.56). Near f_z the inverse magnifies an acceleration error eps to ~(G^-1 m_M + m_L)
+eps w^2 x_L / F ~ 15 eps of force at 80 Hz on the example plant (F_s ~ 4 F, G^-1 ~ 4): the
+plain FIR's +4 deg / +1.1 % at 80-100 Hz cost the TRUE-parameter inverse 0.77 of an 80 Hz
+process force on the linear cascade (exact acceleration: 0.99; pinned FIR 6.2 % error against
+19.5 %, tests/drive/test_two_mass_frf.py); it was the second reason why an f_z below the
+plant's did better (docs/drive.md). Above f_z the pinned FIR is 0.4 % / -0.8 deg off at 160 Hz
+and 7 % / -8 deg at 320 Hz, where G^-1 is small and only m_L a_L counts. Pinned only where
+f_z <= ALIGNED_BAND fs (420 Hz at 2.5 kHz; noise gain <= 0.58 up to 0.12 fs, 0.68 at 0.168 fs,
+2.8 at 0.37 fs): above the design band the plain FIR (the stiff plant's f_z 921 Hz pinned
+turned its TRUE-parameter row from 14.0 % to 65 %, all quantisation noise).
+
 G^-1 is the motor mass resonating on the spring against the held load: causal, discretised by
 Tustin prewarped at w_z (exact antiresonance frequency, no delay), started in the steady state
 of its first input. Damping (``inverse_damping``): the identification sets zeta_r =
@@ -133,23 +146,32 @@ MIN_ANTIRESONANCE_HZ = 5.0
 """Lowest admissible antiresonance [Hz] (bounds the memory of G^-1)."""
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=8)
 def aligned_accel_taps(lookahead: int = LOOKAHEAD, past: int = ALIGNED_PAST,
                        band: float = ALIGNED_BAND,
-                       noise_weight: float = ALIGNED_NOISE_WEIGHT) -> tuple[float, ...]:
+                       noise_weight: float = ALIGNED_NOISE_WEIGHT,
+                       exact_at: float = 0.0) -> tuple[float, ...]:
     """g_k, k = -lookahead..past, of a[n] = fs^2 sum g_k x[n-k] (module doc) [-].
 
     Minimises mean over w in [0, 2 pi band] of |sum g_k e^{-j w k} + w^2|^2 + noise_weight |g|^2
-    subject to sum g = 0, sum k g = 0, sum k^2 g = 2 (KKT system; w = 2 pi f / fs)."""
+    subject to sum g = 0, sum k g = 0, sum k^2 g = 2 (KKT system; w = 2 pi f / fs); with
+    ``exact_at`` = f / fs > 0 also sum g_k e^{-j w_e k} = -w_e^2 there (the two-mass mode pins
+    it at its antiresonance, module doc)."""
     ks = np.arange(-lookahead, past + 1, dtype=np.float64)
     w = np.linspace(0.0, 2.0 * math.pi * band, 400)
     e = np.exp(-1j * np.outer(w, ks))
     m = np.vstack([e.real, e.imag])
     y = np.concatenate([-(w ** 2), np.zeros_like(w)])
     q = m.T @ m / w.size + noise_weight * np.eye(ks.size)
-    c = np.vstack([np.ones_like(ks), ks, ks ** 2])
-    kkt = np.block([[q, c.T], [c, np.zeros((3, 3))]])
-    sol = np.linalg.solve(kkt, np.concatenate([m.T @ y / w.size, [0.0, 0.0, 2.0]]))
+    rows = [np.ones_like(ks), ks, ks ** 2]
+    rhs = [0.0, 0.0, 2.0]
+    if exact_at > 0.0:
+        we = 2.0 * math.pi * exact_at
+        rows += [np.cos(we * ks), np.sin(we * ks)]
+        rhs += [-we * we, 0.0]
+    c = np.vstack(rows)
+    kkt = np.block([[q, c.T], [c, np.zeros((c.shape[0], c.shape[0]))]])
+    sol = np.linalg.solve(kkt, np.concatenate([m.T @ y / w.size, rhs]))
     return tuple(float(v) for v in sol[: ks.size])
 
 
@@ -164,13 +186,16 @@ def _extrapolate(x: FloatArray, k: int) -> FloatArray:
     return np.asarray(x[-1] + j * d1 + 0.5 * j * (j + 1.0) * d2, dtype=np.float64)
 
 
-def aligned_accel(x: FloatArray, fs: float, lookahead: int = LOOKAHEAD) -> FloatArray:
+def aligned_accel(x: FloatArray, fs: float, lookahead: int = LOOKAHEAD,
+                  exact_at_hz: float = 0.0) -> FloatArray:
     """a_al [unit of x per s^2] at each sample's own instant (module doc). Beyond the ends x is
     continued by the quadratic through its first / last three samples: the FIR is exact for
     quadratics, so the last ``lookahead`` samples get the plain second difference of the last
     three (the causal acceleration, one sample late) instead of a spike, and likewise the
-    first ``ALIGNED_PAST`` samples (inside any warm-up)."""
-    g = np.asarray(aligned_accel_taps(lookahead), dtype=np.float64)
+    first ``ALIGNED_PAST`` samples (inside any warm-up). ``exact_at_hz`` > 0: the FIR exact at
+    that frequency too (``aligned_accel_taps``' exact_at; the two-mass mode's f_z)."""
+    g = np.asarray(aligned_accel_taps(lookahead, exact_at=exact_at_hz / fs if exact_at_hz > 0.0
+                                      else 0.0), dtype=np.float64)
     if x.size == 0:
         return np.zeros(0)
     x0 = x[0]
@@ -296,7 +321,9 @@ class TransferParams:
             self._check_two_mass()
             j = self.taps_nm_per_mm_s2[0]
             jm = self.motor_share * j
-            a = aligned_accel(sig.pos_mm, sig.fs, self.lookahead_samples)
+            # pinned exact at f_z inside the FIR's design band only (module doc)
+            pin = self.antiresonance_hz if self.antiresonance_hz <= ALIGNED_BAND * sig.fs else 0.0
+            a = aligned_accel(sig.pos_mm, sig.fs, self.lookahead_samples, exact_at_hz=pin)
             r = np.asarray(ctx.residual, dtype=np.float64)
             u = r + set_inertia
             tau_p = self.inverse_g(u - jm * a, sig.fs) - (j - jm) * a
