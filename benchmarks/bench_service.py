@@ -22,11 +22,14 @@ selects parts).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
+import socket
 import tempfile
 import time
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +38,23 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 FS = 250.0
 BINARY = os.environ.get("SPINDLEWATCH_BENCH_FRAMES", "binary") == "binary"
+
+
+@contextlib.contextmanager
+def running_service(tmp: Path) -> Iterator[tuple[Any, Any, int, str]]:
+    """The service of :func:`_service` on a free loopback port: (state, server, port, admin
+    key); the server, its job runner and the database are shut down on exit."""
+    with socket.socket() as sock:  # a free loopback port
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    state, server, thread, key = _service(tmp, port)
+    try:
+        yield state, server, port, key
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+        state.runner.close()
+        state.db.dispose()
 
 
 def _service(tmp: Path, port: int) -> tuple[Any, Any, Any, str]:
@@ -283,41 +303,29 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        import socket
-
-        with socket.socket() as sock:  # a free loopback port
-            sock.bind(("127.0.0.1", 0))
-            port = sock.getsockname()[1]
-        state, server, thread, key = _service(tmp, port)
-        try:
-            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=600.0,
-                              headers={"Authorization": f"Bearer {key}"}) as c:
-                parts = os.environ.get("SPINDLEWATCH_BENCH_PARTS", "upload,stream,history")
-                mid, model, proc = _machine_with_model(c, "bench-upload")
-                _add_model(state, mid, model)
-                if "upload" in parts:
-                    bench_upload(c, state, mid, _tiled(proc, 3600.0), tmp)
-                # "50,100,200" measures the curve collectors -> ack latency, one run each
-                counts = os.environ.get("SPINDLEWATCH_BENCH_COLLECTORS", "200")
-                for n_col in ([int(x) for x in counts.split(",")] if "stream" in parts else []):
-                    sid = c.post("/api/v1/machines", json={
-                        "name": f"bench-stream-{n_col}",
-                        "description": tomllib.loads((REPO / "examples" / "dmc850v.toml")
-                                                     .read_text())}).json()["id"]
-                    _add_model(state, sid, model)
-                    bench_stream(state, port, key, sid, _tiled(proc, 120.0), tmp, n_col)
-                hid = c.post("/api/v1/machines", json={
-                    "name": "bench-history",
+        with (running_service(tmp) as (state, _, port, key),
+              httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=600.0,
+                           headers={"Authorization": f"Bearer {key}"}) as c):
+            parts = os.environ.get("SPINDLEWATCH_BENCH_PARTS", "upload,stream,history")
+            mid, model, proc = _machine_with_model(c, "bench-upload")
+            _add_model(state, mid, model)
+            if "upload" in parts:
+                bench_upload(c, state, mid, _tiled(proc, 3600.0), tmp)
+            # "50,100,200" measures the curve collectors -> ack latency, one run each
+            counts = os.environ.get("SPINDLEWATCH_BENCH_COLLECTORS", "200")
+            for n_col in ([int(x) for x in counts.split(",")] if "stream" in parts else []):
+                sid = c.post("/api/v1/machines", json={
+                    "name": f"bench-stream-{n_col}",
                     "description": tomllib.loads((REPO / "examples" / "dmc850v.toml")
                                                  .read_text())}).json()["id"]
-                if "history" in parts:
-                    bench_history(c, state, hid)
-        finally:
-            server.should_exit = True
-            thread.join(timeout=10)
-            state.runner.close()
-            state.db.dispose()
-
+                _add_model(state, sid, model)
+                bench_stream(state, port, key, sid, _tiled(proc, 120.0), tmp, n_col)
+            hid = c.post("/api/v1/machines", json={
+                "name": "bench-history",
+                "description": tomllib.loads((REPO / "examples" / "dmc850v.toml")
+                                             .read_text())}).json()["id"]
+            if "history" in parts:
+                bench_history(c, state, hid)
 
 
 if __name__ == "__main__":

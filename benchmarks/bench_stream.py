@@ -30,7 +30,6 @@ from __future__ import annotations
 import asyncio
 import json
 import os
-import socket
 import tempfile
 import time
 import tomllib
@@ -39,7 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.bench_service import REPO, _add_model, _machine_with_model, _service, _tiled
+from benchmarks.bench_service import (
+    REPO,
+    _add_model,
+    _machine_with_model,
+    _tiled,
+    running_service,
+)
 
 Record = tuple[str, int, float, float]  # stream id, seq (-1: the end), t sent, latency [s]
 
@@ -136,23 +141,19 @@ def main() -> None:
     secs = int(os.environ.get("SPINDLEWATCH_BENCH_STREAM_S", "60"))
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        with socket.socket() as sock:
-            sock.bind(("127.0.0.1", 0))
-            port = sock.getsockname()[1]
-        state, server, thread, key = _service(tmp, port)
-        svc = server.config.app.state.streams
-        svc.timings = []
-        svc.sent = []
-        lag: list[float] = []
+        with running_service(tmp) as (state, server, port, key):
+            svc = server.config.app.state.streams
+            svc.timings = []
+            svc.sent = []
+            lag: list[float] = []
 
-        async def monitor() -> None:
-            while True:
-                t = time.perf_counter()
-                await asyncio.sleep(0.01)
-                lag.append(time.perf_counter() - t - 0.01)
+            async def monitor() -> None:
+                while True:
+                    t = time.perf_counter()
+                    await asyncio.sleep(0.01)
+                    lag.append(time.perf_counter() - t - 0.01)
 
-        asyncio.run_coroutine_threadsafe(monitor(), server.servers[0].get_loop())
-        try:
+            asyncio.run_coroutine_threadsafe(monitor(), server.servers[0].get_loop())
             with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=600.0,
                               headers={"Authorization": f"Bearer {key}"}) as c:
                 _, model, proc = _machine_with_model(c, "bench-model")
@@ -187,11 +188,6 @@ def main() -> None:
                 done = state.runner.wait_idle(600)
                 print(f"  segment jobs {'all done' if done else 'NOT done'} "
                       f"{time.perf_counter() - t_idle:.0f} s after the last ack", flush=True)
-        finally:
-            server.should_exit = True
-            thread.join(timeout=10)
-            state.runner.close()
-            state.db.dispose()
 
 
 if __name__ == "__main__":
