@@ -121,7 +121,10 @@ def test_estimated_rows_against_the_ibc_table() -> None:
     relative to the 71914 within 8 % (bar 15 %; 7008.E, the smallest, is 11 % off)."""
     ref_est, ref_ibc = lookup("71914 ACD"), lookup("IBC 71914.E")
     assert ref_est is not None and ref_ibc is not None
-    for b in _ibc_rows():
+    ibc = _ibc_rows()
+    # the IBC table's 33 rows are in the catalogue (a loop over none would assert nothing)
+    assert len(ibc) == 33, len(ibc)
+    for b in ibc:
         code = b.designation[4:].split(".")[0]
         est = lookup(f"{code} {'ACD' if b.designation.endswith('.E') else 'CD'}")
         assert est is not None and est.d_mm == b.d_mm and est.D_mm == b.D_mm
