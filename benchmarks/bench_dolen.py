@@ -18,7 +18,8 @@ incl. zeta" also with the plant's damping (the cost of the regularisation, docs/
 Evaluation seeds differ from the training seeds.
 Run: ``python -m benchmarks dolen`` (~15 min per plant on a loaded machine;
 ``BENCH_DOLEN_PLANT=example|stiff``, ``BENCH_QUICK=1`` 3 speeds, ``BENCH_NO_FLOOR=1``,
-``BENCH_DOLEN_IDENT_SEED=N`` the identification air cut's seed, default 202).
+``BENCH_DOLEN_IDENT_SEED=N`` the identification air cut's seed, default 202; ``BENCH_NO_AUDIT=1``
+skips the floor-2 audit at the integration step).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import numpy as np
 from spindlewatch.drive.dolen import estimate_dolen, segment_banks
 from spindlewatch.drive.feed_model import fit_feed_params
 from spindlewatch.drive.observer import estimate_observer
+from spindlewatch.drive.periodic import PeriodicOptions, periodic_force
 from spindlewatch.drive.two_mass import TwoMassParams, fit_two_mass
 from spindlewatch.machine import MachineDescription
 from spindlewatch.simulate.plant import PlantParams, load_plant, simulate_axes
@@ -116,8 +118,8 @@ def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | N
                                      "x": replace(ax, effects={**ax.effects, "transfer": tp})})
         print(f"  chain transfer stage (TRUE two-mass): {tp}")
 
-    def run(tr: Trace) -> dict[str, np.ndarray]:
-        return dict(estimate(tr, machine, model).force_n)
+    def run(tr: Trace, periodic: PeriodicOptions | None = None) -> dict[str, np.ndarray]:
+        return dict(estimate(tr, machine, model, periodic=periodic).force_n)
 
     return run
 
@@ -290,7 +292,7 @@ def _summary(name: str, rows: list[dict[str, Any]]) -> float:
     by_level = {lv: np.mean([r["err"] for r in rows if r["level"] == lv])
                 for lv in sorted({r["level"] for r in rows})}
     lv = ", ".join(f"{k / 1000:g} kN {100 * v:.2f} %" for k, v in by_level.items())
-    print(f"  {name:<20} time-domain mean {100 * errs.mean():6.2f} % (median "
+    print(f"  {name:<22} time-domain mean {100 * errs.mean():6.2f} % (median "
           f"{100 * np.median(errs):.2f} %; {lv}); harmonic amplitudes mean "
           f"{100 * amps.mean():.2f} %")
     return float(errs.mean())
@@ -361,12 +363,16 @@ def run(plant: PlantParams) -> None:
     rows: dict[str, list[dict[str, Any]]] = {"observer (seed 001)": [],
                                              "Dolen estimator": [], "Dolen + two-mass": [],
                                              "+ actual-speed friction": [], "main chain": [],
+                                             "chain + periodic (z)": [],
+                                             "chain + periodic (all)": [],
                                              "chain, J_m from data sheet": [],
                                              "chain, TRUE two-mass": [],
                                              "chain, TRUE incl. zeta": [],
+                                             "TRUE incl. zeta + per.": [],
                                              "air-cut params, RDFT 2-mass": [],
                                              "floor: TRUE two-mass": [],
-                                             "floor: TRUE states": []}
+                                             "floor: TRUE states": [],
+                                             "floor 2 + periodic": []}
     audit: dict[str, list[dict[str, Any]]] = {}
     for s in EVAL_SEEDS:
         tr = run_scenario("dolen-benchmark", machine, plant, s, fs_out=FS, **opts)
@@ -379,14 +385,19 @@ def run(plant: PlantParams) -> None:
         est3 = estimate_dolen(tr, machine, p_dc, teeth=int(tr.meta["teeth"]), compliance=tm,
                               friction_speed="actual")
         rows["+ actual-speed friction"] += block_errors(tr, est3[axis], axis)
+        z = PeriodicOptions(teeth=int(tr.meta["teeth"]))
         if chain is not None:
             rows["main chain"] += block_errors(tr, chain(tr)[axis], axis)
+            rows["chain + periodic (z)"] += block_errors(tr, chain(tr, z)[axis], axis)
+            rows["chain + periodic (all)"] += block_errors(tr, chain(tr, PeriodicOptions())[axis],
+                                                           axis)
         if chain_js is not None:
             rows["chain, J_m from data sheet"] += block_errors(tr, chain_js(tr)[axis], axis)
         if chain_true is not None:
             rows["chain, TRUE two-mass"] += block_errors(tr, chain_true(tr)[axis], axis)
         if chain_true_d is not None:
             rows["chain, TRUE incl. zeta"] += block_errors(tr, chain_true_d(tr)[axis], axis)
+            rows["TRUE incl. zeta + per."] += block_errors(tr, chain_true_d(tr, z)[axis], axis)
         if ct is not None:
             est5 = estimate_dolen(tr, machine, ct[0], teeth=int(tr.meta["teeth"]),
                                   compliance=ct[1])
@@ -396,9 +407,12 @@ def run(plant: PlantParams) -> None:
         est4 = estimate_dolen(tr, machine, p_dc, teeth=int(tr.meta["teeth"]), compliance=tm_true)
         rows["floor: TRUE two-mass"] += block_errors(tr, est4[axis], axis)
         if os.environ.get("BENCH_NO_FLOOR") != "1":
-            rows["floor: TRUE states"] += block_errors(
-                tr, truth_floor(machine, plant, s, axis, opts), axis)
-            if s == EVAL_SEEDS[0]:
+            f2 = truth_floor(machine, plant, s, axis, opts)
+            rows["floor: TRUE states"] += block_errors(tr, f2, axis)
+            # the same through the periodic stage's projection (true states: no FIR to replace)
+            rows["floor 2 + periodic"] += block_errors(
+                tr, periodic_force(f2, np.zeros(tr.n), tr.spindle_rpm, FS, z), axis)
+            if s == EVAL_SEEDS[0] and os.environ.get("BENCH_NO_AUDIT") != "1":
                 for name, r in floor_audit(machine, plant, s, axis, opts).items():
                     audit.setdefault(name, []).extend(r)
     print(f"  {FS:g} Hz, seeds {EVAL_SEEDS}, {len(rows['Dolen estimator'])} blocks; "

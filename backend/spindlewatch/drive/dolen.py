@@ -69,7 +69,7 @@ def rdft_force_and_acceleration(f_motor: FloatArray, v_b: FloatArray, bank: RDFT
     return filt.sum(axis=1), acc
 
 
-def _speed_segments(rpm: FloatArray) -> list[tuple[int, int, float]]:
+def speed_segments(rpm: FloatArray) -> list[tuple[int, int, float]]:
     """Runs of equal spindle speed on a 0.5 % logarithmic grid: (start, stop, f0 [Hz])."""
     r = np.abs(np.asarray(rpm, np.float64))
     key = np.where(r > 1.0, np.rint(np.log(np.maximum(r, 1.0)) / np.log(1.005)), -1.0)
@@ -98,7 +98,7 @@ def segment_banks(trace: Trace, *, teeth: int | None = None, orders: tuple[int, 
     fs = trace.fs
     fmax = 0.4 * fs if max_harmonic_hz is None else min(max_harmonic_hz, 0.49 * fs)
     out = []
-    for s0, s1, f0 in _speed_segments(trace.spindle_rpm):
+    for s0, s1, f0 in speed_segments(trace.spindle_rpm):
         ords = tuple(k for k in (orders or harmonic_orders(teeth)) if k * f0 <= fmax)
         out.append((s0, s1, harmonic_bank(fs, f0, ords, min_window_s=min_window_s)))
     return out

@@ -39,6 +39,7 @@ import numpy.typing as npt
 
 from spindlewatch.drive.effects.base import ChainContext, FloatArray
 from spindlewatch.drive.model import DriveModel
+from spindlewatch.drive.periodic import PeriodicOptions, apply_periodic
 from spindlewatch.drive.signals import AxisSignals
 from spindlewatch.drive.stalled import StalledAxisOptions, reconstruct
 from spindlewatch.machine import MachineDescription
@@ -187,8 +188,15 @@ def model_warmup_samples(model: DriveModel, fs: float,
 
 def estimate(trace: Trace, machine: MachineDescription, model: DriveModel, *,
              method: str = "chain", components: bool = False,
-             stalled: StalledAxisOptions | None = DEFAULT_STALLED) -> ForceEstimate:
+             stalled: StalledAxisOptions | None = DEFAULT_STALLED,
+             periodic: PeriodicOptions | None = None) -> ForceEstimate:
     """Process force on the tool [N] per axis (module doc); ``components`` adds effect torques.
+
+    ``periodic`` (chain only, whole traces): the periodic output stage (``drive.periodic``):
+    while the spindle turns at a constant speed the force is kept at the spindle harmonics only,
+    with the exact harmonic acceleration in place of the transfer stage's FIR; the components
+    get the change as "periodic" (torque equivalent) and "process" follows the new force.
+    Not part of the chunking contract (its memory is one window, ``PeriodicOptions``).
 
     ``stalled`` (chain only): options of the stalled-axis stage (``drive.stalled``): an X/Y axis
     at standstill while the other one cuts is detected, flagged in ``ForceEstimate.crossref`` and
@@ -256,6 +264,18 @@ def estimate(trace: Trace, machine: MachineDescription, model: DriveModel, *,
                 comps_out[q]["crossref"] = comps_out[q]["process"] - tau_new
                 comps_out[q]["process"] = tau_new
             out[q] = new
+    if periodic is not None:
+        ks = {a: machine.axes[a].force_per_torque * machine.axes[a].tool_force_sign
+              for a in out}
+        new_f = apply_periodic(out, {a: sigs[a].pos_mm for a in out},
+                               {a: sigs[a].pos_set_mm for a in out}, trace.spindle_rpm, fs,
+                               periodic, {a: model.axes[a].effects.get("transfer") for a in out},
+                               ks)
+        if components:
+            for a in out:
+                comps_out[a]["periodic"] = (out[a] - new_f[a]) / ks[a]
+                comps_out[a]["process"] = new_f[a] / ks[a]
+        out = new_f
     return ForceEstimate(trace.time_s, out, comps_out, "chain", flags, cr_force)
 
 

@@ -295,6 +295,25 @@ class TransferParams:
         zi = lfilter_zi(b, a) * x[0]
         return np.asarray(lfilter(b, a, x, zi=zi)[0], dtype=np.float64)
 
+    def accel_sensitivity(self, freqs_hz: FloatArray, fs: float) -> npt.NDArray[np.complex128]:
+        """S(w) = -d tau_p / d a_al per frequency [N*m per mm/s^2]: J_al in the time-aligned
+        rigid mode, G^-1(e^{jwT}) J_M + J_L in the two-mass mode (module doc, (*)); zeros in
+        the causal mode (it does not use a_al). Used by the periodic output stage
+        (drive/periodic.py) to put the exact harmonic acceleration in place of a_al."""
+        f = np.asarray(freqs_hz, dtype=np.float64)
+        if not self.lookahead_samples:
+            return np.zeros(f.shape, np.complex128)
+        j = self.taps_nm_per_mm_s2[0]
+        if not self.two_mass:
+            return np.full(f.shape, j, np.complex128)
+        self._check_two_mass()
+        b, a = _inverse_g_coeffs(2.0 * math.pi * self.antiresonance_hz,
+                                 max(self.zeta_z, ZETA_MIN), self.tau_s, fs)
+        zi = np.exp(-2j * math.pi * f / fs)
+        g_inv = np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi)
+        jm = self.motor_share * j
+        return np.asarray(g_inv * jm + (j - jm), dtype=np.complex128)
+
     def measured_inertia_torque(self, sig: AxisSignals) -> FloatArray:
         """H(z) a_act, or J_al a_al in the time-aligned mode [N*m]."""
         h = self.taps_nm_per_mm_s2
