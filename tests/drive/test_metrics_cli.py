@@ -101,6 +101,18 @@ def test_cli_identify_estimate_score(tmp_path: Path, synth: Any,
     assert res["x"]["filtered"]["mean_dev"] < 0.05
     assert res["x"]["improvement_pct"]["filtered"] > 85.0
     assert "plotly" in (tmp_path / "r.html").read_text()[:200000].lower()
+    # the periodic stage: these traces' spindle stands, so it keeps the chain's force exactly
+    fper = tmp_path / "Fp.csv"
+    assert main(["estimate", str(pp), "--model", str(model), "--machine", str(mt),
+                 "--periodic", "--teeth", "4", "-o", str(fper)]) == 0
+    assert np.array_equal(pd.read_csv(fper)["fx_n"].to_numpy(), df["fx_n"].to_numpy())
+    capsys.readouterr()
+    assert main(["estimate", str(pp), "--model", str(model), "--machine", str(mt),
+                 "--teeth", "4", "-o", str(fper)]) == 2
+    assert "add --periodic" in capsys.readouterr().err
+    assert main(["estimate", str(pp), "--model", str(model), "--machine", str(mt),
+                 "--periodic", "--method", "dolen", "-o", str(fper)]) == 2
+    assert "stage of the chain" in capsys.readouterr().err
 
 
 def test_cli_identify_refuses_no_motion(tmp_path: Path, capsys: pytest.CaptureFixture[str],

@@ -26,6 +26,7 @@ from spindlewatch.drive.estimate import direct_motor_force, estimate
 from spindlewatch.drive.identify import IdentificationError, identify
 from spindlewatch.drive.metrics import score
 from spindlewatch.drive.model import DriveModel
+from spindlewatch.drive.periodic import PeriodicOptions
 from spindlewatch.machine import MachineDescription, MachineDescriptionError
 from spindlewatch.traces.io import TraceValidationError, read_trace
 from spindlewatch.traces.trace import AXES, Trace
@@ -51,6 +52,13 @@ def register(sub: Any) -> None:
                    help="chain: the correction chain (default); dolen / observer: seed 001")
     p.add_argument("--components", action="store_true",
                    help="also write each effect's torque per axis [N*m]")
+    p.add_argument("--periodic", action="store_true",
+                   help="chain only: keep the force at the spindle harmonics while the spindle "
+                        "turns at constant speed, with the exact harmonic acceleration "
+                        "(drive/periodic.py; seed 001's harmonic output)")
+    p.add_argument("--teeth", type=int, default=None,
+                   help="with --periodic: the tool's tooth count z (keeps DC, spindle, tooth "
+                        "passing and 2x; without it every order up to 0.4 fs)")
     p.add_argument("-o", "--output", required=True, help="F.csv to write")
     p.set_defaults(func=_cmd_estimate)
 
@@ -105,7 +113,14 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         trace, machine = _load(args.trace, args.machine)
         assert machine is not None
         model = DriveModel.load(args.model)
-        est = estimate(trace, machine, model, method=args.method, components=args.components)
+        if args.teeth is not None and not args.periodic:
+            raise ValueError("--teeth is an option of the periodic stage; add --periodic")
+        if args.periodic and args.method != "chain":
+            raise ValueError(f"--periodic is a stage of the chain; --method {args.method} has "
+                             "its own harmonic filtering (seed 001) or none")
+        periodic = PeriodicOptions(teeth=args.teeth) if args.periodic else None
+        est = estimate(trace, machine, model, method=args.method, components=args.components,
+                       periodic=periodic)
     except (TraceValidationError, MachineDescriptionError, OSError, ValueError, KeyError) as e:
         return _fail(str(e))
     cols: dict[str, Any] = {"time_s": est.time_s}
