@@ -167,3 +167,20 @@ def test_estimate_with_periodic_stage_on_a_rigid_axis(synth: Any, teeth: int | N
     bound = 0.002 if teeth else 0.015
     assert err(per) < bound, (err(per), err(plain))
     assert err(per) < 0.25 * err(plain)
+
+
+def test_detected_orders_are_the_lines_out_of_the_noise() -> None:
+    """Spindle and tooth pass (z 4) of 300 / 800 N in white noise of 50 N RMS, plus a 2x line
+    of 2 N: over n = 5000 samples a line of amplitude A has bin power (n A / 2)^2 against the
+    noise's n sigma^2, ratio n A^2 / (4 sigma^2): 45000 for the 300 N line, 2 for the 2 N one
+    (below the threshold 20). Detection at 2400 1/min keeps exactly (0, 1, 4) of the
+    candidates, orders 0..25 (up to 0.4 fs = 1000 Hz)."""
+    from spindlewatch.drive.periodic import detect_orders
+
+    n = 5000
+    t = np.arange(n) / FS
+    rng = np.random.default_rng(7)
+    x = _harmonics(t, 40.0, {0: 100.0, 1: 300.0, 2: 2.0, 4: 800.0}) + 50.0 * rng.standard_normal(n)
+    cand = PeriodicOptions().orders_for(40.0, FS)
+    assert len(cand) == 26
+    assert detect_orders(x, 40.0, FS, cand, 20.0) == (0, 1, 4)

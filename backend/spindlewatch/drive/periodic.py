@@ -55,16 +55,21 @@ MIN_SAMPLES_PER_REV = 4.0
 
 @dataclass(frozen=True)
 class PeriodicOptions:
-    """teeth : the tool's tooth count z (None: every order); orders : explicit orders (override
-    teeth); max_harmonic_hz : highest harmonic kept [Hz] (None: 0.4 fs); min_window_s : least
-    window length [s] (longer: less noise per bin, a longer transient after a change);
-    exact_acceleration : apply C(w) (module doc)."""
+    """teeth : the tool's tooth count z; orders : explicit orders (override teeth); neither:
+    the orders are detected per run (``detect``: every order whose line stands out of the
+    noise, :func:`detect_orders`; ``detect=False``: every order); max_harmonic_hz : highest
+    harmonic kept [Hz] (None: 0.4 fs); min_window_s : least window length [s] (longer: less
+    noise per bin, a longer transient after a change); exact_acceleration : apply C(w)
+    (module doc); detect_ratio : the detection threshold (power over the median noise power
+    of the neighbouring bins) [-]."""
 
     teeth: int | None = None
     orders: tuple[int, ...] | None = None
     max_harmonic_hz: float | None = None
     min_window_s: float = 0.25
     exact_acceleration: bool = True
+    detect: bool = True
+    detect_ratio: float = 20.0
 
     def __post_init__(self) -> None:
         if self.teeth is not None and self.teeth < 1:
@@ -73,6 +78,13 @@ class PeriodicOptions:
             raise ValueError(f"periodic stage: orders must be non-negative, got {self.orders}")
         if self.min_window_s <= 0.0:
             raise ValueError(f"periodic stage: min_window_s must be > 0, got {self.min_window_s}")
+        if self.detect_ratio <= 1.0:
+            raise ValueError(f"periodic stage: detect_ratio must be > 1, got {self.detect_ratio}")
+
+    @property
+    def detects(self) -> bool:
+        """True when the orders are detected from the data (no teeth, no orders given)."""
+        return self.detect and self.teeth is None and self.orders is None
 
     def orders_for(self, f0: float, fs: float) -> tuple[int, ...]:
         """Orders kept at spindle frequency ``f0`` [Hz] (below max_harmonic_hz and Nyquist)."""
@@ -88,6 +100,39 @@ class PeriodicOptions:
 
 
 ComplexArray = npt.NDArray[np.complex128]
+
+
+def detect_orders(x: FloatArray, f0: float, fs: float, orders: tuple[int, ...],
+                  ratio: float) -> tuple[int, ...]:
+    """The orders of ``orders`` whose spindle harmonic stands out of the noise in ``x`` [-].
+
+    DFT over the last whole number M of revolutions of the run (bin k M is order k);
+    the noise power near order k is the median power of the bins within +-M/2 of it that are
+    not orders. Kept: DC always, order k where |X_kM|^2 > ratio * that median. For white
+    noise the bin power is exponential with median ln 2 times its mean, so a noise line passes
+    ratio 20 with probability exp(-20 ln 2) ~ 1e-6 per order."""
+    per = fs / f0
+    m = int(x.size // per)
+    if m < 2:
+        return tuple(k for k in orders if k == 0)
+    n = round(m * per)
+    spec = np.abs(np.fft.rfft(np.asarray(x[x.size - n:], dtype=np.float64))) ** 2
+    idx = np.arange(spec.size)
+    is_order = (idx % m) == 0
+    keep = []
+    half = max(m // 2, 2)
+    for k in orders:
+        b = k * m
+        if k == 0:
+            keep.append(0)
+            continue
+        if b >= spec.size:
+            continue
+        lo, hi = max(b - half, 1), min(b + half + 1, spec.size)
+        nb = spec[lo:hi][~is_order[lo:hi]]
+        if nb.size and spec[b] > ratio * float(np.median(nb)):
+            keep.append(k)
+    return tuple(keep)
 
 
 def fir_response(freqs_hz: FloatArray, fs: float, lookahead: int,
@@ -139,6 +184,8 @@ def periodic_force(force_n: FloatArray, following_error_mm: FloatArray, spindle_
         if np.abs(spindle_rpm[s0]) <= 1.0 or fs / f0 < MIN_SAMPLES_PER_REV:
             continue
         ords = options.orders_for(f0, fs)
+        if options.detects:
+            ords = detect_orders(force[s0:s1], f0, fs, ords, options.detect_ratio)
         if not ords:
             continue
         bank = harmonic_bank(fs, f0, ords, min_window_s=options.min_window_s)
