@@ -364,7 +364,7 @@ def run(plant: PlantParams) -> None:
                                              "Dolen estimator": [], "Dolen + two-mass": [],
                                              "+ actual-speed friction": [], "main chain": [],
                                              "chain + periodic (z)": [],
-                                             "chain + periodic (all)": [],
+                                             "chain + periodic (det.)": [],
                                              "chain, J_m from data sheet": [],
                                              "chain, TRUE two-mass": [],
                                              "chain, TRUE incl. zeta": [],
@@ -389,8 +389,8 @@ def run(plant: PlantParams) -> None:
         if chain is not None:
             rows["main chain"] += block_errors(tr, chain(tr)[axis], axis)
             rows["chain + periodic (z)"] += block_errors(tr, chain(tr, z)[axis], axis)
-            rows["chain + periodic (all)"] += block_errors(tr, chain(tr, PeriodicOptions())[axis],
-                                                           axis)
+            rows["chain + periodic (det.)"] += block_errors(tr, chain(tr, PeriodicOptions())[axis],
+                                                            axis)
         if chain_js is not None:
             rows["chain, J_m from data sheet"] += block_errors(tr, chain_js(tr)[axis], axis)
         if chain_true is not None:
