@@ -3,7 +3,9 @@
 ``simulate_axes`` integrates each axis with the numba kernel
 (:mod:`spindlewatch.simulate.plant_kernel`; model equations there and in docs/simulate_plant.md)
 at a fixed step h = 1/(fs_sim n_sub) <= ``plant.max_step_s`` (62.5 us, 16 kHz by default),
-then samples the records at ``fs_out`` and adds measurement noise and quantisation.
+then samples the records at ``fs_out`` and adds measurement noise and quantisation. With
+``plant.daq`` set, every recorded channel first passes the measurement chain's anti-alias
+Butterworth inside the kernel at the step rate (seed 001, Appendix; docs/simulate_plant.md).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from spindlewatch.simulate.plant_pack import (
     Clocks,
     PlantSetupError,
     clocks,
+    daq_sections,
     gravity_force_n,
     motor_inertia_total,
     pack,
@@ -67,9 +70,11 @@ class AxisOutput:
     torque_nm : recorded motor torque (actual or setpoint per measurement.torque_signal; smoothing,
         noise, quantisation) [N*m]
     pos_mm : recorded actual load-side position (quantised) [mm]
-    pos_set_mm : interpolator setpoint [mm]
-    process_force_n : true process force ON THE TOOL along this axis [N]
-    truth : noise-free internal signals [units in the key]:
+    pos_set_mm : interpolator setpoint [mm] (the control's digital value: never DAQ-filtered)
+    process_force_n : true process force ON THE TOOL along this axis [N] (the reference
+        dynamometer: through ``plant.daq`` when set)
+    truth : noise-free internal signals [units in the key] (every one through ``plant.daq``
+        when set, so that they line up with the measured ones; gravity is a constant):
         torque_nm (actual torque, no noise), torque_setpoint_nm, process_nm (F_drive r/eta),
         friction_load_n, friction_load_nm (F_f r/eta), friction_motor_nm, gravity_n, gravity_nm,
         cogging_nm, screw_ripple_nm, spring_force_n, pos_motor_mm (r theta), motor_speed_rad_s,
@@ -152,7 +157,10 @@ def simulate_axes(
     seed : seeds the measurement noise (numpy Generator per axis); everything else is
         deterministic
     Returns per axis an :class:`AxisOutput` with n_out = floor(n_in fs_out / fs_sim) samples at
-    t = n / fs_out.
+    t = n / fs_out. With ``plant.daq`` (seed 001's DAQ): every recorded channel (measured torque
+    and position, reference force, truth) is the causal Butterworth's output at the step rate,
+    sampled at t = n / fs_out; noise and quantisation are added after it (the DAQ quantises its
+    filtered input).
     """
     if not fs_sim >= 4000.0:
         raise ValueError(f"fs_sim = {fs_sim} Hz: the plant needs inputs at >= 4000 Hz")
@@ -177,11 +185,15 @@ def simulate_axes(
         ck = clocks(fs_sim, plant.max_step_s, ap)
         pk = pack(a, ap, cfg, ck)
         steps, idx_in = _record_steps(n, ck, fs_sim, fs_out)
-        rec = kn.simulate_axis_kernel(xs * 1e-3, cfg.tool_force_sign * f_tool, fperp,
-                                      np.zeros(n), pk.p, pk.cog, pk.scr, pk.posf, pk.pitch,
-                                      pk.enc, ck.n_sub, ck.n_speed, ck.n_pos, steps)
+        sos, zi = daq_sections(plant.daq, ck)
+        rec = kn.simulate_axis_kernel_daq(xs * 1e-3, cfg.tool_force_sign * f_tool, fperp,
+                                          np.zeros(n), pk.p, pk.cog, pk.scr, pk.posf, pk.pitch,
+                                          pk.enc, ck.n_sub, ck.n_speed, ck.n_pos, steps, sos, zi)
+        # the reference force as recorded: the filtered drive force back on the tool (sign +-1)
+        f_rec = (f_tool[idx_in] if plant.daq is None
+                 else cfg.tool_force_sign * rec[:, kn.CH_FD])
         rng = np.random.default_rng([seed, AXIS_INDEX.get(a, 9)])
-        out[a] = _axis_output(rec, xs[idx_in], f_tool[idx_in], cfg, ap, rng, ck)
+        out[a] = _axis_output(rec, xs[idx_in], f_rec, cfg, ap, rng, ck)
     return out
 
 

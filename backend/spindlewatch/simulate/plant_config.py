@@ -14,6 +14,9 @@ Layout (every section and key optional; missing ones keep the :mod:`plant_params
     [axes.x.gravity]  [axes.x.cogging]  [axes.x.screw_ripple]  [axes.x.backlash]
     [axes.x.pitch_error]  [axes.x.encoder_error]
     [axes.x.measurement]
+    [daq]                      # Daq: the measurement chain's anti-alias filter, e.g.
+    antialias_hz = 800.0       #   seed 001's 6th-order Butterworth at 800 Hz
+    order = 6                  #   (section absent: point sampling of the states)
 
 All problems are collected and raised at once as :class:`PlantConfigError`, each as
 'key.path: what is wrong (how to fix)'.
@@ -28,7 +31,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from spindlewatch.simulate.plant_params import AxisPlant, PlantParams
+from spindlewatch.simulate.plant_params import AxisPlant, Daq, PlantParams
 
 _AXES = ("x", "y", "z")
 
@@ -73,6 +76,8 @@ _BOUNDS: dict[str, tuple[float, float]] = {
     "measurement.torque_quant_nm": (0.0, 10.0),
     "measurement.torque_smoothing_s": (0.0, 1.0),
     "measurement.pos_quant_mm": (0.0, 1.0),
+    "daq.antialias_hz": (1.0, 1e5),
+    "daq.order": (1, 12),
 }
 _CHOICES: dict[str, tuple[Any, ...]] = {
     "control.position_feedback": ("motor", "load"),
@@ -175,7 +180,7 @@ def _cross_checks(where: str, ap: AxisPlant, problems: list[str]) -> None:
 def plant_from_dict(d: Mapping[str, Any], *, source: str = "plant") -> PlantParams:
     """Validate and build :class:`PlantParams` from a parsed mapping; all problems at once."""
     problems: list[str] = []
-    known = {"name", "max_step_s", "axes", "meta"}
+    known = {"name", "max_step_s", "axes", "meta", "daq"}
     for k in d:
         if k not in known:
             problems.append(f"{k}: unknown top-level key; known: {', '.join(sorted(known))}")
@@ -201,10 +206,17 @@ def plant_from_dict(d: Mapping[str, Any], *, source: str = "plant") -> PlantPara
     if not isinstance(meta, Mapping):
         problems.append("meta: must be a table")
         meta = {}
+    daq: Daq | None = None
+    if "daq" in d:
+        raw_order: Any = d["daq"].get("order") if isinstance(d["daq"], Mapping) else None
+        if _is_num(raw_order) and raw_order != int(raw_order):
+            problems.append(f"daq.order: must be a whole number (the Butterworth order), "
+                            f"got {raw_order!r}")
+        daq = _build(Daq, d["daq"], "daq", "daq", problems)
     if problems:
         raise PlantConfigError([f"{source}: {p}" for p in problems])
     return PlantParams(axes=axes, name=str(d.get("name", "plant")), max_step_s=float(max_step),
-                       meta=dict(meta))
+                       meta=dict(meta), daq=daq)
 
 
 def plant_to_dict(plant: PlantParams) -> dict[str, Any]:
@@ -217,8 +229,12 @@ def plant_to_dict(plant: PlantParams) -> dict[str, Any]:
             return [conv(e) for e in v]
         return v
 
-    return {"name": plant.name, "max_step_s": plant.max_step_s, "meta": dict(plant.meta),
-            "axes": {a: conv(ap) for a, ap in plant.axes.items()}}
+    out: dict[str, Any] = {"name": plant.name, "max_step_s": plant.max_step_s,
+                           "meta": dict(plant.meta),
+                           "axes": {a: conv(ap) for a, ap in plant.axes.items()}}
+    if plant.daq is not None:
+        out["daq"] = conv(plant.daq)
+    return out
 
 
 def load_plant(path: str | Path) -> PlantParams:

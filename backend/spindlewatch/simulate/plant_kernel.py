@@ -33,6 +33,15 @@ passes a PT1 of the speed loop's equivalent time constant (Sinumerik MD32810
 EQUIV_SPEEDCTRL_TIME) so that the axis does not overshoot. Current loop
 tau_e += (1 - exp(-h / T_i)) (tau_c - tau_e). Each record is the state at the start of step j,
 before that step's controller updates.
+
+Measurement chain (optional, ``plant.daq``): with second-order sections ``sos`` (rows b0 b1 b2
+a0=1 a1 a2, a causal low-pass designed at the step rate 1/h) every channel's sequence of
+step-start values passes the cascade in transposed direct form II, per section
+    y = b0 u + s1,   s1 <- b1 u - a1 y + s2,   s2 <- b2 u - a2 y
+(the form of ``scipy.signal.sosfilt``), its states started at the steady state of the channel's
+value at step 0 (``zi`` = ``scipy.signal.sosfilt_zi(sos)``, per unit input), and the records
+take the filtered values: a DAQ's anti-alias filter before its sampler, with bounded memory
+(2 states per section and channel). Zero sections: the raw states are recorded.
 """
 
 from __future__ import annotations
@@ -54,8 +63,8 @@ N_PARAMS = 45
 # recorded channels
 CH_TAU, CH_TAU_MEAS, CH_X, CH_THETA, CH_W, CH_V, CH_FF, CH_TFM = 0, 1, 2, 3, 4, 5, 6, 7
 CH_COG, CH_SCR, CH_FS, CH_INTEG, CH_Z, CH_WREF, CH_PITCH, CH_ENC = 8, 9, 10, 11, 12, 13, 14, 15
-CH_TAUC = 16
-N_CH = 17
+CH_TAUC, CH_FD = 16, 17
+N_CH = 18
 
 
 @njit(cache=True)
@@ -105,6 +114,31 @@ def simulate_axis_kernel(
     n_pos: int,
     rec_idx: npt.NDArray[np.int64],
 ) -> npt.NDArray[np.float64]:
+    """:func:`simulate_axis_kernel_daq` without a measurement filter (point sampling)."""
+    return simulate_axis_kernel_daq(xset, fd, fperp, tau_in, p, cog, scr, posf, pitch, enc,
+                                    n_sub, n_speed, n_pos, rec_idx, np.zeros((0, 6)),
+                                    np.zeros((0, 2)))
+
+
+@njit(cache=True)
+def simulate_axis_kernel_daq(
+    xset: npt.NDArray[np.float64],
+    fd: npt.NDArray[np.float64],
+    fperp: npt.NDArray[np.float64],
+    tau_in: npt.NDArray[np.float64],
+    p: npt.NDArray[np.float64],
+    cog: npt.NDArray[np.float64],
+    scr: npt.NDArray[np.float64],
+    posf: npt.NDArray[np.float64],
+    pitch: npt.NDArray[np.float64],
+    enc: npt.NDArray[np.float64],
+    n_sub: int,
+    n_speed: int,
+    n_pos: int,
+    rec_idx: npt.NDArray[np.int64],
+    sos: npt.NDArray[np.float64],
+    zi: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]:
     """Integrate one axis over ``len(xset) * n_sub`` steps; returns (len(rec_idx), N_CH).
 
     xset [m] position setpoint, fd [N] process drive force, fperp [N] perpendicular process force
@@ -112,7 +146,10 @@ def simulate_axis_kernel(
     cog/scr rows (harmonics, amplitudes [N*m], phases); posf rows (wavenumber [rad/m],
     amplitude [N], phase); pitch rows (harmonics per screw rev, amplitudes [m], phases): nut
     position error; enc rows (harmonics per motor rev, amplitudes [rad], phases): error of the
-    measured motor angle; rec_idx sorted step indices to record.
+    measured motor angle; rec_idx sorted step indices to record; sos (n_sec, 6) second-order
+    sections of the measurement filter at the step rate (a0 = 1; n_sec = 0: none), zi (n_sec, 2)
+    their steady-state states per unit input. Channel CH_FD records the process drive force
+    fd acting in the step.
     """
     h = p[H]
     r = p[R]
@@ -152,6 +189,10 @@ def simulate_axis_kernel(
     th_q_prev = np.floor((theta + _ripple(theta, enc[0], enc[1], enc[2])) / p[ENC]) * p[ENC]
     o = 0
     n_rec = rec_idx.shape[0]
+    n_sec = sos.shape[0]
+    cur = np.zeros(N_CH)
+    filt = np.zeros(N_CH)
+    fst = np.zeros((N_CH, n_sec, 2))
     for j in range(n_in * n_sub):
         kin = j // n_sub
         t = j * h
@@ -193,7 +234,42 @@ def simulate_axis_kernel(
             tfm += p[BM] * w
         tcog = _ripple(theta, cog[0], cog[1], cog[2])
         tscr = _ripple(th_s, scr[0], scr[1], scr[2])
-        # ---- record the state at t = j h
+        # ---- record the state at t = j h (through the measurement filter if there is one)
+        if n_sec > 0:
+            cur[CH_TAU] = tau_e
+            cur[CH_TAU_MEAS] = tau_meas
+            cur[CH_X] = x
+            cur[CH_THETA] = theta
+            cur[CH_W] = w
+            cur[CH_V] = v
+            cur[CH_FF] = ff
+            cur[CH_TFM] = tfm
+            cur[CH_COG] = tcog
+            cur[CH_SCR] = tscr
+            cur[CH_FS] = fs
+            cur[CH_INTEG] = integ
+            cur[CH_Z] = z
+            cur[CH_WREF] = w_ref
+            cur[CH_PITCH] = e_p
+            cur[CH_ENC] = th_meas - theta
+            cur[CH_TAUC] = tau_c
+            cur[CH_FD] = fd[kin]
+            if j == 0:
+                for ch in range(N_CH):
+                    for s in range(n_sec):
+                        fst[ch, s, 0] = zi[s, 0] * cur[ch]
+                        fst[ch, s, 1] = zi[s, 1] * cur[ch]
+            for ch in range(N_CH):
+                u = cur[ch]
+                for s in range(n_sec):
+                    y = sos[s, 0] * u + fst[ch, s, 0]
+                    fst[ch, s, 0] = sos[s, 1] * u - sos[s, 4] * y + fst[ch, s, 1]
+                    fst[ch, s, 1] = sos[s, 2] * u - sos[s, 5] * y
+                    u = y
+                filt[ch] = u
+            while o < n_rec and rec_idx[o] == j:
+                out[o, :] = filt
+                o += 1
         while o < n_rec and rec_idx[o] == j:
             out[o, CH_TAU] = tau_e
             out[o, CH_TAU_MEAS] = tau_meas
@@ -212,6 +288,7 @@ def simulate_axis_kernel(
             out[o, CH_PITCH] = e_p
             out[o, CH_ENC] = th_meas - theta
             out[o, CH_TAUC] = tau_c
+            out[o, CH_FD] = fd[kin]
             o += 1
         # ---- control cascade
         if open_loop:

@@ -3,6 +3,8 @@
 Derived quantities (SI): r = p / (2 pi i) [m/rad]; J = J_m + J_s / i^2 [kg m^2];
 reduced mass m_red = 1 / (1/m + r^2 / (eta J)); damping c = 2 zeta sqrt(k m_red);
 LuGre sigma0 = (c1 + c2) / presliding, sigma1 = 2 zeta_b sqrt(sigma0 m).
+Measurement chain: the Butterworth sections of ``plant.daq`` at the step rate
+(:func:`daq_sections`).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy.typing as npt
 
 from spindlewatch.machine import AxisConfig
 from spindlewatch.simulate import plant_kernel as kn
-from spindlewatch.simulate.plant_params import AxisPlant, Ripple
+from spindlewatch.simulate.plant_params import AxisPlant, Daq, Ripple
 
 G_N_PER_KG = 9.80665
 """Standard gravity [m/s^2]."""
@@ -75,6 +77,32 @@ def clocks(fs_sim: float, max_step_s: float, ap: AxisPlant) -> Clocks:
     n_speed = max(1, round(ap.control.speed_period_s / h))
     n_pos = max(1, round(ap.control.position_period_s / h))
     return Clocks(h, n_sub, n_speed, n_pos)
+
+
+def daq_sections(daq: Daq | None, ck: Clocks, where: str = "daq") -> tuple[FloatArray, FloatArray]:
+    """Second-order sections (n_sec, 6) and their unit-input steady states (n_sec, 2) of the
+    measurement chain's anti-alias filter at the step rate f_step = 1/h: the causal digital
+    Butterworth ``scipy.signal.butter(order, antialias_hz, fs=f_step, output="sos")`` (bilinear
+    transform prewarped at the cut-off, |H(f_c)| = 1/sqrt(2)) and
+    ``scipy.signal.sosfilt_zi(sos)`` (seed 001, Appendix: 6th order, 800 Hz). ``daq`` None:
+    zero sections (point sampling).
+
+    Raises :class:`PlantSetupError` if the cut-off is not below f_step / 2.
+    """
+    if daq is None:
+        return np.zeros((0, 6)), np.zeros((0, 2))
+    from scipy.signal import butter, sosfilt_zi
+
+    f_step = 1.0 / ck.h_s
+    if not daq.antialias_hz < 0.5 * f_step:
+        raise PlantSetupError(
+            f"{where}.antialias_hz = {daq.antialias_hz:g} Hz: must be below half the integration "
+            f"step rate ({0.5 * f_step:g} Hz at h = {ck.h_s * 1e6:.2f} us); lower it or "
+            "lower max_step_s")
+    sos = np.ascontiguousarray(butter(daq.order, daq.antialias_hz, fs=f_step, output="sos"),
+                               dtype=np.float64)
+    zi = np.ascontiguousarray(sosfilt_zi(sos), dtype=np.float64)
+    return sos, zi
 
 
 def _ripple_rows(rp: Ripple) -> FloatArray:

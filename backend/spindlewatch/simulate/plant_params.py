@@ -269,13 +269,37 @@ class AxisPlant:
 
 
 @dataclass(frozen=True)
+class Daq:
+    """Data-acquisition anti-alias filter of the machine's measurement chain (seed 001, Appendix:
+    "All the signals (currents, tachogenerator voltages, force signals) are low-pass filtered
+    using a 6th order Butterworth filter with a cut-off frequency of 800 Hz", then sampled at
+    2.5 kHz).
+
+    Every recorded signal of every axis (measured torque and positions, the reference process
+    force, the truth channels) passes H(s) = 1 / B_n(s / w_c), w_c = 2 pi antialias_hz, B_n the
+    n-th order Butterworth polynomial, discretised at the integrator's step rate 1/h (bilinear,
+    prewarped at w_c: ``scipy.signal.butter(order, antialias_hz, fs=1/h, output="sos")``),
+    causal, before sampling at fs_out; noise and quantisation come after it.
+
+    antialias_hz : cut-off f_c (-3 dB) [Hz], must stay below the step rate's Nyquist frequency
+    order : Butterworth order n (1..12) [-]
+    """
+
+    antialias_hz: float = 800.0
+    order: int = 6
+
+
+@dataclass(frozen=True)
 class PlantParams:
-    """The plant of a machine: per axis its :class:`AxisPlant`; integration step bound."""
+    """The plant of a machine: per axis its :class:`AxisPlant`; integration step bound;
+    ``daq`` the measurement chain's anti-alias filter (None: the records point-sample the
+    integrator's states at fs_out)."""
 
     axes: Mapping[str, AxisPlant]
     name: str = "plant"
     max_step_s: float = 62.5e-6
     meta: Mapping[str, Any] = field(default_factory=dict)
+    daq: Daq | None = None
 
 
 EFFECTS: dict[str, tuple[str, ...]] = {
