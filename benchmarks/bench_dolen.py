@@ -310,6 +310,10 @@ def stiff_plant(plant: PlantParams, factor: float = 100.0) -> PlantParams:
 
 def main() -> None:
     plant = load_plant(PLANT)
+    if os.environ.get("BENCH_DOLEN_DAQ") == "1":  # seed 001's DAQ on every run of the machine
+        from spindlewatch.simulate.plant_params import Daq
+
+        plant = replace(plant, daq=Daq(antialias_hz=800.0, order=6), name=plant.name + "-daq800")
     variant = os.environ.get("BENCH_DOLEN_PLANT", "both")
     if variant in ("both", "example"):
         print(f"--- plant {plant.name} (two-mass transmission as in the example TOML)")
