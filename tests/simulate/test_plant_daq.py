@@ -1,7 +1,8 @@
 """The optional measurement chain ``plant.daq``: seed 001's anti-alias Butterworth before sampling.
 
-Independent truths: the bit pattern of every output of the simulator before the option existed
-(``data/daq_absent_golden.json``, SHA-256 per array, generated at commit 064dfe1 on the inputs
+Independent truths: the pinned bit pattern of every output of the point-sampling simulator
+(``data/daq_absent_golden.json``, SHA-256 per array, regenerated on top of commit 9d61eba after
+the first-order hold of the process force in the kernel, on the inputs
 of :func:`_golden_inputs`), ``scipy.signal.sosfreqz`` / ``sosfilt`` of the same design, and
 the sampling theorem (a point-sampled sinusoid above Nyquist keeps its full amplitude at its
 alias).
@@ -61,7 +62,7 @@ def _digest(a: npt.NDArray[np.float64]) -> str:
 
 def test_absent_daq_is_bit_identical_to_point_sampling() -> None:
     """Without [daq] every output (measured, setpoint, reference force, all truth channels, and
-    a scenario trace) has the exact bits of the simulator before the option existed."""
+    a scenario trace) has the pinned bits of the point-sampling simulator (the golden file)."""
     machine, plant, fs_sim, sp, f = _golden_inputs()
     assert plant.daq is None
     got: dict[str, npt.NDArray[np.float64]] = {}

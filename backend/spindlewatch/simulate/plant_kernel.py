@@ -196,6 +196,15 @@ def simulate_axis_kernel_daq(
     for j in range(n_in * n_sub):
         kin = j // n_sub
         t = j * h
+        # process forces linearly interpolated between input samples (first-order hold): a
+        # held (zero-order) force acts, in band, T_s / 2 after the sample that is written to
+        # the trace as the reference (50 us at fs_sim 10 kHz: +1.3 % apparent inertia and
+        # +4 deg at 320 Hz on the Dolen benchmark); interpolated, the force acting at an
+        # output instant is the reference itself
+        kn1 = kin + 1 if kin + 1 < n_in else kin
+        frac = (j - kin * n_sub) / n_sub
+        fd_j = fd[kin] + frac * (fd[kn1] - fd[kin])
+        fperp_j = fperp[kin] + frac * (fperp[kn1] - fperp[kin])
         # ---- forces at the start of the step
         th_s = theta * inv_i
         e_p = _ripple(th_s, pitch[0], pitch[1], pitch[2])
@@ -216,7 +225,7 @@ def simulate_axis_kernel_daq(
             fth = 1.0
             if p[TH_FRAC] != 0.0:
                 fth = 1.0 + p[TH_FRAC] * (1.0 - np.exp(-(t + p[TH_START]) / p[TH_TAU]))
-            c1 = p[C1] * (1.0 + p[ASYM] * np.sign(v)) + p[NL_MU] * fperp[kin]
+            c1 = p[C1] * (1.0 + p[ASYM] * np.sign(v)) + p[NL_MU] * fperp_j
             for n in range(posf.shape[1]):
                 c1 += posf[1, n] * np.cos(posf[0, n] * x + posf[2, n])
             g = fth * (c1 + p[C2] * np.exp(-p[C3] * abs(v)))
@@ -253,7 +262,7 @@ def simulate_axis_kernel_daq(
             cur[CH_PITCH] = e_p
             cur[CH_ENC] = th_meas - theta
             cur[CH_TAUC] = tau_c
-            cur[CH_FD] = fd[kin]
+            cur[CH_FD] = fd_j
             if j == 0:
                 for ch in range(N_CH):
                     for s in range(n_sec):
@@ -288,7 +297,7 @@ def simulate_axis_kernel_daq(
             out[o, CH_PITCH] = e_p
             out[o, CH_ENC] = th_meas - theta
             out[o, CH_TAUC] = tau_c
-            out[o, CH_FD] = fd[kin]
+            out[o, CH_FD] = fd_j
             o += 1
         # ---- control cascade
         if open_loop:
@@ -328,7 +337,7 @@ def simulate_axis_kernel_daq(
             tau_meas += p[ALPHA_MEAS] * (tau_e - tau_meas)
         # ---- semi-implicit Euler
         w += h * (tau_e - tfm - tcog - tscr - reta * fs) / p[J]
-        v += h * (fs - ff - p[FG] - fd[kin]) / p[M]
+        v += h * (fs - ff - p[FG] - fd_j) / p[M]
         theta += h * w
         x += h * v
     return out
