@@ -166,8 +166,16 @@ def test_every_channel_is_the_scipy_filter_of_the_point_samples() -> None:
     for name, (got, want) in pairs.items():
         scale = max(float(np.max(np.abs(want))), 1e-30)
         assert np.max(np.abs(got - want)) <= 1e-9 * scale, name
-    # the setpoint is the control's digital value: not filtered
-    assert np.array_equal(daq.pos_set_mm, point.pos_set_mm)
+    # the setpoint through the same chain by default; the control's digital value with
+    # setpoint = False
+    sp = daq.pos_set_mm
+    assert np.max(np.abs(sp - filt(point.pos_set_mm))) <= 1e-9 * np.max(np.abs(sp))
+    assert np.max(np.abs(sp - point.pos_set_mm)) > 1e-3  # 0.77 ms x up to 47 mm/s: ~36 um
+    raw_sp = simulate_axes({"x": xs}, {"x": force}, fs, M,
+                           dataclasses.replace(base, daq=Daq(800.0, 6, setpoint=False)),
+                           fs_out=fs, seed=0)["x"]
+    assert np.array_equal(raw_sp.pos_set_mm, point.pos_set_mm)
+    assert np.array_equal(raw_sp.torque_nm, daq.torque_nm)
     # and the filter did act: the 1.9 kHz force line is gone from the reference force
     assert np.std(np.diff(daq.process_force_n)) < 0.5 * np.std(np.diff(point.process_force_n))
 
@@ -197,7 +205,9 @@ def test_daq_toml_round_trip_and_errors(tmp_path: Path) -> None:
     p.write_text('name = "m"\n[axes.x.mechanics]\nload_mass_kg = 300.0\n'
                  '[daq]\nantialias_hz = 800.0\norder = 6\n', encoding="utf-8")
     plant = load_plant(p)
-    assert plant.daq == Daq(800.0, 6)
+    assert plant.daq == Daq(800.0, 6, setpoint=True)
+    assert plant_from_dict({"axes": {"x": {}}, "daq": {"setpoint": False}}).daq == Daq(
+        800.0, 6, setpoint=False)
     assert plant_from_dict(plant_to_dict(plant)) == plant
     no_daq = dataclasses.replace(plant, daq=None)
     assert "daq" not in plant_to_dict(no_daq)

@@ -70,7 +70,8 @@ class AxisOutput:
     torque_nm : recorded motor torque (actual or setpoint per measurement.torque_signal; smoothing,
         noise, quantisation) [N*m]
     pos_mm : recorded actual load-side position (quantised) [mm]
-    pos_set_mm : interpolator setpoint [mm] (the control's digital value: never DAQ-filtered)
+    pos_set_mm : interpolator setpoint [mm] (through ``plant.daq`` when set with its
+        ``setpoint`` flag)
     process_force_n : true process force ON THE TOOL along this axis [N] (the reference
         dynamometer: through ``plant.daq`` when set)
     truth : noise-free internal signals [units in the key] (every one through ``plant.daq``
@@ -158,7 +159,8 @@ def simulate_axes(
         deterministic
     Returns per axis an :class:`AxisOutput` with n_out = floor(n_in fs_out / fs_sim) samples at
     t = n / fs_out. With ``plant.daq`` (seed 001's DAQ): every recorded channel (measured torque
-    and position, reference force, truth) is the causal Butterworth's output at the step rate,
+    and position, reference force, truth; the setpoint unless ``daq.setpoint`` is False) is the
+    causal Butterworth's output at the step rate,
     sampled at t = n / fs_out; noise and quantisation are added after it (the DAQ quantises its
     filtered input).
     """
@@ -192,8 +194,10 @@ def simulate_axes(
         # the reference force as recorded: the filtered drive force back on the tool (sign +-1)
         f_rec = (f_tool[idx_in] if plant.daq is None
                  else cfg.tool_force_sign * rec[:, kn.CH_FD])
+        xs_rec = (rec[:, kn.CH_XSET] * 1e3 if plant.daq is not None and plant.daq.setpoint
+                  else xs[idx_in])
         rng = np.random.default_rng([seed, AXIS_INDEX.get(a, 9)])
-        out[a] = _axis_output(rec, xs[idx_in], f_rec, cfg, ap, rng, ck)
+        out[a] = _axis_output(rec, xs_rec, f_rec, cfg, ap, rng, ck)
     return out
 
 

@@ -63,8 +63,8 @@ N_PARAMS = 45
 # recorded channels
 CH_TAU, CH_TAU_MEAS, CH_X, CH_THETA, CH_W, CH_V, CH_FF, CH_TFM = 0, 1, 2, 3, 4, 5, 6, 7
 CH_COG, CH_SCR, CH_FS, CH_INTEG, CH_Z, CH_WREF, CH_PITCH, CH_ENC = 8, 9, 10, 11, 12, 13, 14, 15
-CH_TAUC, CH_FD = 16, 17
-N_CH = 18
+CH_TAUC, CH_FD, CH_XSET = 16, 17, 18
+N_CH = 19
 
 
 @njit(cache=True)
@@ -148,8 +148,8 @@ def simulate_axis_kernel_daq(
     position error; enc rows (harmonics per motor rev, amplitudes [rad], phases): error of the
     measured motor angle; rec_idx sorted step indices to record; sos (n_sec, 6) second-order
     sections of the measurement filter at the step rate (a0 = 1; n_sec = 0: none), zi (n_sec, 2)
-    their steady-state states per unit input. Channel CH_FD records the process drive force
-    fd acting in the step.
+    their steady-state states per unit input. Channels CH_FD and CH_XSET record the process
+    drive force and the position setpoint acting in the step.
     """
     h = p[H]
     r = p[R]
@@ -263,6 +263,7 @@ def simulate_axis_kernel_daq(
             cur[CH_ENC] = th_meas - theta
             cur[CH_TAUC] = tau_c
             cur[CH_FD] = fd_j
+            cur[CH_XSET] = xset[kin]
             if j == 0:
                 for ch in range(N_CH):
                     for s in range(n_sec):
@@ -298,6 +299,7 @@ def simulate_axis_kernel_daq(
             out[o, CH_ENC] = th_meas - theta
             out[o, CH_TAUC] = tau_c
             out[o, CH_FD] = fd_j
+            out[o, CH_XSET] = xset[kin]
             o += 1
         # ---- control cascade
         if open_loop:

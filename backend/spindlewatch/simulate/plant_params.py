@@ -283,10 +283,14 @@ class Daq:
 
     antialias_hz : cut-off f_c (-3 dB) [Hz], must stay below the step rate's Nyquist frequency
     order : Butterworth order n (1..12) [-]
+    setpoint : the position setpoint is recorded through the same chain (True: every column of
+        the trace shares the filter's delay, 0.77 ms at 800 Hz / 6th order; False: the
+        control's digital setpoint next to DAQ-filtered measurements, skewed by that delay)
     """
 
     antialias_hz: float = 800.0
     order: int = 6
+    setpoint: bool = True
 
 
 @dataclass(frozen=True)
