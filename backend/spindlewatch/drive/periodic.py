@@ -24,15 +24,17 @@ replaces a_al by the exact acceleration in the force (s the tool-force sign, k_F
 torque; S = J_al in the rigid mode, S = G^-1(w) J_M + J_L in the two-mass mode:
 ``TransferParams.accel_sensitivity``). Only up to the FIR's design band (ALIGNED_BAND fs) and
 not in the causal mode (C = 0 there): above it the exact -w^2 multiplies the quantisation noise
-of each bin by up to (pi fs)^2 (measured: with every order up to 0.4 fs at 600 1/min the
-correction alone was 52 mm/s^2 RMS of noise, tests/drive/test_periodic.py).
+of each bin by up to (pi fs)^2 (measured on a 10 Hz fundamental with white position noise of
+1e-4 mm: with every order up to 0.4 fs the correction alone carried 52 mm/s^2 RMS of noise).
 
 Orders: with the tool's tooth count z, DC, spindle, tooth passing and its 2nd harmonic
-(``dolen.harmonic_orders``, seed 001); without it, every order up to ``max_harmonic_hz`` (a
-synchronous average over the window: keeps every periodic force, and more bins of noise).
-Where the window is not yet filled with one spindle speed (the first N samples after a speed
-change or a trace start), or the spindle stands or turns too fast for 4 samples per revolution,
-the chain's own force is kept. Memory: one window, at most ``max_window_s``; whole traces only
+(``dolen.harmonic_orders``, seed 001); without it, the orders up to ``max_harmonic_hz`` whose
+line stands out of the noise over the run (:func:`detect_orders`), or with ``detect=False``
+every order (a synchronous average over the window: keeps every periodic force, and more bins
+of noise). Where the window is not yet filled with one spindle speed (the first N samples after
+a speed change or a trace start), or the spindle stands or turns too fast for 4 samples per
+revolution, the chain's own force is kept. Memory: one window (``rdft.choose_window``: at least
+``min_window_s``, whole revolutions); the detection reads the whole run, so whole traces only
 (the streaming path does not use this stage).
 """
 
