@@ -457,7 +457,12 @@ def test_machine_description_inertia_reaches_the_transfer_fit() -> None:
     d["axes"]["x"]["motor_inertia_kgm2"] = 4.3e-3
     with_sheet = MachineDescription.from_dict(d)
     assert MachineDescription.from_dict(with_sheet.to_dict()) == with_sheet
-    tp = identify(tr, with_sheet).model.axes["x"].effects["transfer"]
+    res = identify(tr, with_sheet)
+    tp = res.model.axes["x"].effects["transfer"]
+    assert not any("UNIDENTIFIABLE" in n for n in res.report.notes())  # the split was given
+    # without the data sheet the report says the split is a guess and what to give instead
+    notes = identify(tr, machine).report.notes()
+    assert any("UNIDENTIFIABLE" in n and "motor_inertia_kgm2" in n for n in notes), notes
     r = with_sheet.axes["x"].motor_rad_per_mm
     assert tp.antiresonance_hz > 0.0
     assert tp.motor_share == pytest.approx(4.3e-3 * r / tp.taps_nm_per_mm_s2[0], rel=1e-9)
@@ -486,3 +491,25 @@ def test_machine_description_rejects_an_implausible_inertia() -> None:
     d["axes"]["y"]["motor_inertia_kgm2"] = -1.0
     with pytest.raises(MachineDescriptionError, match=r"axes\.y\.motor_inertia_kgm2"):
         MachineDescription.from_dict(d)
+
+
+def test_load_side_frf_does_not_see_the_split() -> None:
+    """Closed form behind the identification note: with F = 0, a_L / F_m = c / (m_M m_L s^2 +
+    m_tot c), c = k + d s. Two splits (beta 0.3 and 0.7) with the same m_tot, f_0 =
+    sqrt(k m_tot / (m_M m_L)) / 2 pi and d / (m_M m_L) give the same FRF to rounding, while the
+    process-force inverse F = G^-1 (F_m - m_M a_L) - m_L a_L, G^-1 = c / (m_M s^2 + c), differs
+    by tens of percent around f_z = f_0 sqrt(1 - beta)."""
+    # d / (m_M m_L) = 2 zeta_0 w_0 / m_tot with zeta_0 = 0.05 [1/(kg s)]
+    m_tot, f0 = 1200.0, 130.0  # kg, Hz
+    dn = 2 * 0.05 * 2 * math.pi * f0 / m_tot
+    s_ = 2j * math.pi * np.linspace(10.0, 400.0, 200)
+    frf, inv = [], []
+    for beta in (0.3, 0.7):
+        m_m, m_l = beta * m_tot, (1 - beta) * m_tot
+        k = (2 * math.pi * f0) ** 2 * m_m * m_l / m_tot
+        c = k + dn * m_m * m_l * s_
+        g_l = c / (m_m * m_l * s_ ** 2 + m_tot * c)
+        frf.append(g_l)
+        inv.append(c / (m_m * s_ ** 2 + c))  # G^-1 of this split
+    assert np.max(np.abs(frf[0] - frf[1]) / np.abs(frf[0])) < 1e-12
+    assert np.max(np.abs(inv[0] - inv[1]) / np.abs(inv[0])) > 0.3

@@ -494,6 +494,14 @@ def _fit_two_mass_mode(sig: AxisSignals, p: TransferParams, notes: list[str],
     notes.append(f"two-mass transmission on {axis}: f_z {fit.antiresonance_hz:.1f} Hz, f_0 "
                  f"{fit.resonance_hz:.1f} Hz, motor share {fit.motor_share:.2f} ({fit.reason}); "
                  f"inverse regularised at zeta {zeta_r:.2f}")
+    if share is None:
+        # a_L / F_m = kappa / (s^2 + m_tot kappa), kappa = (k + d s) / (m_M m_L): the load-side
+        # FRF fixes m_tot, f_0 and the damping, not the split, which the force inverse needs
+        notes.append(f"two-mass split on {axis} UNIDENTIFIABLE from an air cut with the load "
+                     f"position (only m_tot, f_0 {fit.resonance_hz:.0f} Hz and the damping are; "
+                     f"f_z = f_0 sqrt(1 - share) moves with it): share {fit.motor_share:.2f} "
+                     "rests on friction nuisances; give the data-sheet motor_inertia_kgm2 "
+                     f"(rotor + screw / i^2) of axis {sig.axis} in the machine description")
     return replace(p, antiresonance_hz=fit.antiresonance_hz, motor_share=fit.motor_share,
                    zeta_z=zeta_r, tau_s=fit.tau_s), q
 
