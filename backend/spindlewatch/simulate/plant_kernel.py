@@ -244,7 +244,8 @@ def simulate_axis_kernel_daq(
         tcog = _ripple(theta, cog[0], cog[1], cog[2])
         tscr = _ripple(th_s, scr[0], scr[1], scr[2])
         # ---- record the state at t = j h (through the measurement filter if there is one)
-        if n_sec > 0:
+        due = o < n_rec and rec_idx[o] == j
+        if n_sec > 0 or due:
             cur[CH_TAU] = tau_e
             cur[CH_TAU_MEAS] = tau_meas
             cur[CH_X] = x
@@ -264,6 +265,7 @@ def simulate_axis_kernel_daq(
             cur[CH_TAUC] = tau_c
             cur[CH_FD] = fd_j
             cur[CH_XSET] = xset[kin]
+        if n_sec > 0:
             if j == 0:
                 for ch in range(N_CH):
                     for s in range(n_sec):
@@ -277,29 +279,8 @@ def simulate_axis_kernel_daq(
                     fst[ch, s, 1] = sos[s, 2] * u - sos[s, 5] * y
                     u = y
                 filt[ch] = u
-            while o < n_rec and rec_idx[o] == j:
-                out[o, :] = filt
-                o += 1
         while o < n_rec and rec_idx[o] == j:
-            out[o, CH_TAU] = tau_e
-            out[o, CH_TAU_MEAS] = tau_meas
-            out[o, CH_X] = x
-            out[o, CH_THETA] = theta
-            out[o, CH_W] = w
-            out[o, CH_V] = v
-            out[o, CH_FF] = ff
-            out[o, CH_TFM] = tfm
-            out[o, CH_COG] = tcog
-            out[o, CH_SCR] = tscr
-            out[o, CH_FS] = fs
-            out[o, CH_INTEG] = integ
-            out[o, CH_Z] = z
-            out[o, CH_WREF] = w_ref
-            out[o, CH_PITCH] = e_p
-            out[o, CH_ENC] = th_meas - theta
-            out[o, CH_TAUC] = tau_c
-            out[o, CH_FD] = fd_j
-            out[o, CH_XSET] = xset[kin]
+            out[o, :] = filt if n_sec > 0 else cur
             o += 1
         # ---- control cascade
         if open_loop:
