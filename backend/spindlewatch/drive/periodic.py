@@ -44,12 +44,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from spindlewatch.drive.dolen import harmonic_orders, speed_segments
 from spindlewatch.drive.effects.base import FloatArray
 from spindlewatch.drive.effects.transfer import ALIGNED_BAND, TransferParams, aligned_accel_taps
-from spindlewatch.drive.rdft import RDFTBank, harmonic_bank
+from spindlewatch.drive.rdft import ComplexArray, RDFTBank, harmonic_bank
 
 MIN_SAMPLES_PER_REV = 4.0
 """Fewest samples per spindle revolution for the stage to act [-]."""
@@ -101,7 +100,7 @@ class PeriodicOptions:
         return tuple(k for k in sorted(set(cand)) if k * f0 <= fmax)
 
 
-ComplexArray = npt.NDArray[np.complex128]
+
 
 
 def detect_orders(x: FloatArray, f0: float, fs: float, orders: tuple[int, ...],
