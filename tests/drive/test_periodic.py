@@ -15,8 +15,8 @@ from spindlewatch.drive.estimate import estimate
 from spindlewatch.drive.model import AxisModel, DriveModel
 from spindlewatch.drive.periodic import (
     PeriodicOptions,
-    exact_accel_gain,
     fir_response,
+    harmonic_gains,
     periodic_force,
 )
 from spindlewatch.traces.trace import AxisTrace, Trace
@@ -105,8 +105,8 @@ def test_exact_acceleration_correction_closed_form() -> None:
             assert np.max(np.abs(out[inner] - want[inner])) < 1e-6 * np.max(np.abs(want))
         else:
             assert np.max(np.abs(out[inner])) < 1e-9
-    assert exact_accel_gain(TransferParams((3.3e-3,), 312.5), np.array([160.0]), FS,
-                            sk)[0] == 0.0  # causal mode: not applicable
+    g_f, c_e = harmonic_gains(TransferParams((3.3e-3,), 312.5), np.array([160.0]), FS, sk)
+    assert g_f[0] == 1.0 and c_e[0] == 0.0  # causal mode: not applicable
 
 
 def test_two_mass_sensitivity_is_the_inverse_applied() -> None:
@@ -123,6 +123,37 @@ def test_two_mass_sensitivity_is_the_inverse_applied() -> None:
         ref = np.real(s * np.exp(2j * math.pi * f * t))
         tail = slice(15000, None)
         assert np.max(np.abs(y[tail] - ref[tail])) < 1e-6 * abs(s), f
+
+
+def test_two_mass_stage_applies_the_continuous_time_inverse() -> None:
+    """Two-mass mode with f_z 900 Hz at 2.5 kHz (Tustin prewarped at f_z compresses 320 Hz to
+    0.19 f_z): the chain's process torque tau_p = G_d (u - J_M a_al) - J_L a_al on a net torque
+    u and a following error e at 80 and 320 Hz (4800 1/min, z 4), through the stage, equals the
+    continuous-time s k_F (G_a (U - J_M (-w^2) E) - J_L (-w^2) E) at each harmonic to 1e-6 of
+    its amplitude (steady state), while the chain alone is off by more than 5 %."""
+    n = 8000
+    t = np.arange(n) / FS
+    j, beta = 3.3e-3, 0.5
+    tp = TransferParams((j,), 312.5, 0.0, 2, antiresonance_hz=900.0, motor_share=beta,
+                        zeta_z=0.05, tau_s=2.0 * 0.05 / (2 * math.pi * 900.0))
+    sk = -640.0
+    u = 2.0 * np.cos(2 * math.pi * 80.0 * t + 0.4) + 1.5 * np.cos(2 * math.pi * 320.0 * t - 1.0)
+    e = 2e-3 * np.cos(2 * math.pi * 80.0 * t + 1.1) + 3e-4 * np.cos(2 * math.pi * 320.0 * t)
+    a_al = aligned_accel(e, FS, 2)
+    chain = sk * (tp.inverse_g(u - beta * j * a_al, FS) - (1.0 - beta) * j * a_al)
+    out = periodic_force(chain, e, np.full(n, 4800.0), FS, PeriodicOptions(teeth=4), tp, sk)
+    want = np.zeros(n)
+    for f, (ua, up), (ea, ep) in ((80.0, (2.0, 0.4), (2e-3, 1.1)),
+                                  (320.0, (1.5, -1.0), (3e-4, 0.0))):
+        w = 2 * math.pi * f
+        g_a = tp.inverse_g_response(np.array([f]), FS, analog=True)[0]
+        uc, ec = ua * np.exp(1j * up), ea * np.exp(1j * ep)
+        fc = sk * (g_a * (uc + beta * j * w * w * ec) + (1.0 - beta) * j * w * w * ec)
+        want += np.real(fc * np.exp(1j * w * t))
+    tail = slice(4000, -5)
+    scale = np.max(np.abs(want))
+    assert np.max(np.abs(out[tail] - want[tail])) < 1e-6 * scale
+    assert np.max(np.abs(chain[tail] - want[tail])) > 0.05 * scale
 
 
 @pytest.mark.parametrize("teeth", [4, None])

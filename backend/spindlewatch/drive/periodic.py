@@ -8,24 +8,32 @@ chain the same output: per run of constant spindle speed (``dolen.speed_segments
 sliding-window D0 units (``rdft.harmonic_bank``, window an integer number of spindle periods of
 at least ``min_window_s``) at the orders kept, and
 
-    F_per(n) = sum_k Re( c_k (R^F_k(n) + C(w_k) R^e_k(n)) ),   c_0 = 1/N, c_k = 2/N   [N]
+    F_per(n) = sum_k Re( c_k (g_F(w_k) R^F_k(n) + C(w_k) R^e_k(n)) ),   c_0 = 1/N, c_k = 2/N  [N]
 
 R^F_k the sliding phasor of the chain's force, R^e_k that of the following error e = x - x_set
 [mm] (the setpoint of a constant feed carries no harmonics; e has no ramp to leak).
 
-Exact harmonic acceleration, C(w). The chain's transfer stage (time-aligned modes) subtracts
+Exact harmonic acceleration. The chain's transfer stage (time-aligned modes) subtracts
 S(w) a_al, a_al the 9-tap FIR acceleration with response H(w) = fs^2 sum g_k e^{-j w k T} (gain
 1.03 and +6 deg at 160 Hz at 2.5 kHz: its design trades accuracy for noise gain). At a harmonic
-the second derivative is exactly -w^2 times the component, so
+the second derivative is exactly -w^2 times the component. Rigid mode (S = J_al): g_F = 1 and
 
-    C(w) = -s k_F S(w) (-w^2 - H(w))          [N per mm]
+    C(w) = -s k_F J_al (-w^2 - H(w))          [N per mm]
 
-replaces a_al by the exact acceleration in the force (s the tool-force sign, k_F the force per
-torque; S = J_al in the rigid mode, S = G^-1(w) J_M + J_L in the two-mass mode:
-``TransferParams.accel_sensitivity``). Only up to the FIR's design band (ALIGNED_BAND fs) and
-not in the causal mode (C = 0 there): above it the exact -w^2 multiplies the quantisation noise
-of each bin by up to (pi fs)^2 (measured on a 10 Hz fundamental with white position noise of
-1e-4 mm: with every order up to 0.4 fs the correction alone carried 52 mm/s^2 RMS of noise).
+(s the tool-force sign, k_F the force per torque). Two-mass mode: the chain's force also went
+through G^-1 as a Tustin filter G_d (prewarped at f_z: the frequencies below it are compressed,
+1.036 instead of 1.137 at 320 Hz for f_z 921 Hz at 2.5 kHz); at the harmonic the stage puts the
+continuous-time G_a of the same parameters in its place (``TransferParams.inverse_g_response``).
+From F_chain = G_d s k_F (u - J_M a_al) - s k_F J_L a_al and the wanted
+G_a s k_F (u - J_M a) - s k_F J_L a with a = -w^2 e:
+
+    g_F = G_a / G_d,   C(w) = s k_F ( g_F S_d(w) H(w) + w^2 S_a(w) ),   S = G^-1 J_M + J_L
+
+(``TransferParams.accel_sensitivity``, S_d with G_d, S_a with G_a; G = 1 gives the rigid
+case). Only up to the FIR's design band (ALIGNED_BAND fs) and not in the causal mode (g_F = 1,
+C = 0 there): above it the exact -w^2 multiplies the quantisation noise of each bin by up to
+(pi fs)^2 (measured on a 10 Hz fundamental with white position noise of 1e-4 mm: with every
+order up to 0.4 fs the correction alone carried 52 mm/s^2 RMS of noise).
 
 Orders: with the tool's tooth count z, DC, spindle, tooth passing and its 2nd harmonic
 (``dolen.harmonic_orders``, seed 001); without it, the orders up to ``max_harmonic_hz`` whose
@@ -146,22 +154,27 @@ def fir_response(freqs_hz: FloatArray, fs: float, lookahead: int,
     return np.asarray(fs * fs * (np.exp(-1j * np.outer(w, ks)) @ g))
 
 
-def exact_accel_gain(transfer: TransferParams | None, freqs_hz: FloatArray, fs: float,
-                     force_per_torque_sign: float) -> ComplexArray:
-    """C(w) per harmonic [N per mm of following error] (module doc); 0 where not applicable."""
+def harmonic_gains(transfer: TransferParams | None, freqs_hz: FloatArray, fs: float,
+                   force_per_torque_sign: float) -> tuple[ComplexArray, ComplexArray]:
+    """(g_F(w), C(w)) per harmonic (module doc): the gain on the chain's force [-] and on the
+    following error [N per mm]; (1, 0) where not applicable (causal mode, outside the band)."""
     f = np.asarray(freqs_hz, dtype=np.float64)
-    out = np.zeros(f.shape, np.complex128)
+    g_f = np.ones(f.shape, np.complex128)
+    c_e = np.zeros(f.shape, np.complex128)
     if transfer is None or not transfer.lookahead_samples:
-        return out
-    s = transfer.accel_sensitivity(f, fs)
+        return g_f, c_e
     pin = transfer.antiresonance_hz if (transfer.two_mass and transfer.antiresonance_hz
                                         <= ALIGNED_BAND * fs) else 0.0
     h = fir_response(f, fs, transfer.lookahead_samples, pin)
     w2 = (2.0 * np.pi * f) ** 2
-    c = -force_per_torque_sign * s * (-w2 - h)
+    ratio = (transfer.inverse_g_response(f, fs, analog=True)
+             / transfer.inverse_g_response(f, fs))
+    c = force_per_torque_sign * (ratio * transfer.accel_sensitivity(f, fs) * h
+                                 + w2 * transfer.accel_sensitivity(f, fs, analog=True))
     band = (f > 0.0) & (f <= ALIGNED_BAND * fs)
-    out[band] = c[band]
-    return out
+    g_f[band] = ratio[band]
+    c_e[band] = c[band]
+    return g_f, c_e
 
 
 def _harmonic_sum(bank: RDFTBank, x: FloatArray, gains: ComplexArray) -> FloatArray:
@@ -193,13 +206,14 @@ def periodic_force(force_n: FloatArray, following_error_mm: FloatArray, spindle_
         first = s0 + bank.window - 1  # first sample whose window lies inside the run
         if first >= s1:
             continue
-        ones = np.ones(len(bank.freqs_hz), np.complex128)
-        y = _harmonic_sum(bank, force[s0:s1], ones)
+        g_f = np.ones(len(bank.freqs_hz), np.complex128)
+        c_e = np.zeros(len(bank.freqs_hz), np.complex128)
         if exact:
-            gains = exact_accel_gain(transfer, np.asarray(bank.freqs_hz), fs,
-                                     force_per_torque_sign)
-            if np.any(gains != 0.0):
-                y = y + _harmonic_sum(bank, e[s0:s1], gains)
+            g_f, c_e = harmonic_gains(transfer, np.asarray(bank.freqs_hz), fs,
+                                      force_per_torque_sign)
+        y = _harmonic_sum(bank, force[s0:s1], g_f)
+        if np.any(c_e != 0.0):
+            y = y + _harmonic_sum(bank, e[s0:s1], c_e)
         out[first:s1] = y[first - s0:]
     return out
 

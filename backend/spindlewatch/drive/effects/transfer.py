@@ -295,23 +295,41 @@ class TransferParams:
         zi = lfilter_zi(b, a) * x[0]
         return np.asarray(lfilter(b, a, x, zi=zi)[0], dtype=np.float64)
 
-    def accel_sensitivity(self, freqs_hz: FloatArray, fs: float) -> npt.NDArray[np.complex128]:
+    def inverse_g_response(self, freqs_hz: FloatArray, fs: float, *,
+                           analog: bool = False) -> npt.NDArray[np.complex128]:
+        """G^-1 of (*) per frequency [-]: the chain's Tustin filter at z = e^{jwT}
+        (``inverse_g``), or with ``analog`` the continuous-time w_z^2 (1 + jw tau) /
+        (w_z^2 - w^2 + 2j zeta_r w_z w) it discretises (same zeta_r, no frequency warping:
+        prewarped at w_z, Tustin maps w to w_z tan(wT/2) / tan(w_z T/2), which at f_z 921 Hz and
+        2.5 kHz puts 320 Hz at 0.19 f_z instead of 0.35 f_z: |G^-1| 1.036 against 1.137).
+        Ones in the rigid mode."""
+        f = np.asarray(freqs_hz, dtype=np.float64)
+        if not self.two_mass:
+            return np.ones(f.shape, np.complex128)
+        self._check_two_mass()
+        wz = 2.0 * math.pi * self.antiresonance_hz
+        zeta = max(self.zeta_z, ZETA_MIN)
+        if analog:
+            w = 2.0 * math.pi * f
+            return np.asarray(wz * wz * (1.0 + 1j * w * self.tau_s)
+                              / (wz * wz - w * w + 2j * zeta * wz * w), dtype=np.complex128)
+        b, a = _inverse_g_coeffs(wz, zeta, self.tau_s, fs)
+        zi = np.exp(-2j * math.pi * f / fs)
+        return np.asarray(np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi), dtype=np.complex128)
+
+    def accel_sensitivity(self, freqs_hz: FloatArray, fs: float, *,
+                          analog: bool = False) -> npt.NDArray[np.complex128]:
         """S(w) = -d tau_p / d a_al per frequency [N*m per mm/s^2]: J_al in the time-aligned
-        rigid mode, G^-1(e^{jwT}) J_M + J_L in the two-mass mode (module doc, (*)); zeros in
-        the causal mode (it does not use a_al). Used by the periodic output stage
-        (drive/periodic.py) to put the exact harmonic acceleration in place of a_al."""
+        rigid mode, G^-1 J_M + J_L in the two-mass mode (module doc, (*); G^-1 as
+        :meth:`inverse_g_response`); zeros in the causal mode (it does not use a_al). Used by
+        the periodic output stage (drive/periodic.py) to put the exact harmonic acceleration in
+        place of a_al."""
         f = np.asarray(freqs_hz, dtype=np.float64)
         if not self.lookahead_samples:
             return np.zeros(f.shape, np.complex128)
         j = self.taps_nm_per_mm_s2[0]
-        if not self.two_mass:
-            return np.full(f.shape, j, np.complex128)
-        self._check_two_mass()
-        b, a = _inverse_g_coeffs(2.0 * math.pi * self.antiresonance_hz,
-                                 max(self.zeta_z, ZETA_MIN), self.tau_s, fs)
-        zi = np.exp(-2j * math.pi * f / fs)
-        g_inv = np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi)
-        jm = self.motor_share * j
+        jm = self.motor_share * j if self.two_mass else 0.0
+        g_inv = self.inverse_g_response(f, fs, analog=analog)
         return np.asarray(g_inv * jm + (j - jm), dtype=np.complex128)
 
     def measured_inertia_torque(self, sig: AxisSignals) -> FloatArray:
