@@ -11,7 +11,9 @@ Parameters of both seed 001 estimators are fitted (``fit_feed_params``) on TRAIN
 same scenario with other seeds (the paper: "acceleration, constant speed and machining tests on the
 simulated drives"); the observer from the light (1 kN) runs without load terms, the estimator from
 all levels. The chain is identified on the ``identification`` air-cut scenario (its transfer
-stage selects the two-mass or rigid inverse from the chirp's closed-loop FRF); "chain, TRUE
+stage selects the two-mass or rigid inverse from the chirp's closed-loop FRF); "chain,
+calibrated" is that chain with its transfer stage calibrated (drive/calibrate.py) on the same
+training runs, known force, the seed 001 estimators are fitted on; "chain, TRUE
 two-mass" is the same chain with the plant's own split and antiresonance in that stage (the
 floor of the chain's two-mass estimator, regularised at zeta_r 0.1 as identified); "chain, TRUE
 incl. zeta" also with the plant's damping (the cost of the regularisation, docs/drive.md).
@@ -80,7 +82,8 @@ def block_errors(trace: Trace, est: np.ndarray, axis: str) -> list[dict[str, Any
 
 
 def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | None = None,
-           motor_inertia_kgm2: float | None = None, plant_damping: bool = False) -> Any:
+           motor_inertia_kgm2: float | None = None, plant_damping: bool = False,
+           calibration: list[Trace] | None = None) -> Any:
     """The main chain identified on the air cut; with ``true_tm`` its transfer stage gets the
     plant's TRUE split m_M / m_tot, f_z and d / k in the two-mass mode (the rest identified,
     regularisation as identified; with ``plant_damping`` the plant's own zeta instead): the
@@ -97,7 +100,14 @@ def _chain(ident: Trace, machine: MachineDescription, true_tm: TwoMassParams | N
         "transfer": {"motor_inertia_kgm2": motor_inertia_kgm2}}
     res = identify(ident, machine, options=opts)
     model = res.model
-    if true_tm is None:
+    if calibration is not None:
+        from spindlewatch.drive.calibrate import calibrate
+
+        cal = calibrate(model, calibration, machine)
+        model = cal.model
+        print(f"  chain calibrated on the training runs (known force): X/transfer "
+              f"{cal.axes['x'].note()}")
+    elif true_tm is None:
         what = "identified" if motor_inertia_kgm2 is None else \
             f"identified, motor inertia {motor_inertia_kgm2:g} kg m^2 given"
         print(f"  chain transfer stage ({what}): {model.axes['x'].effects['transfer']}")
@@ -345,7 +355,7 @@ def run(plant: PlantParams) -> None:
     print(f"  fitted (observer): {p_obs[axis]}")
     print(f"  fitted (estimator): {p_est[axis]}")
     print(f"  fitted (two-mass): {tm[axis]}, DC part {p_dc[axis]}")
-    chain = chain_true = chain_true_d = chain_js = None
+    chain = chain_cal = chain_true = chain_true_d = chain_js = None
     ct: Any = None
     tm_true = {axis: true_two_mass(machine, plant, axis)}
     print(f"  true two-mass (plant): {tm_true[axis]}")
@@ -354,6 +364,7 @@ def run(plant: PlantParams) -> None:
         print(f"  identification air cut: seed {ident_seed}")
         ident = run_scenario("identification", machine, plant, ident_seed, fs_out=FS)
         chain = _chain(ident, machine)
+        chain_cal = _chain(ident, machine, calibration=train)
         chain_true = _chain(ident, machine, tm_true[axis])
         chain_true_d = _chain(ident, machine, tm_true[axis], plant_damping=True)
         mech = plant.axes[axis].mechanics
@@ -369,6 +380,9 @@ def run(plant: PlantParams) -> None:
                                              "+ actual-speed friction": [], "main chain": [],
                                              "chain + periodic (z)": [],
                                              "chain + periodic (det.)": [],
+                                             "chain, calibrated": [],
+                                             "calibrated + per. (z)": [],
+                                             "calibrated + per. (det.)": [],
                                              "chain, J_m from data sheet": [],
                                              "chain, TRUE two-mass": [],
                                              "chain, TRUE incl. zeta": [],
@@ -395,6 +409,11 @@ def run(plant: PlantParams) -> None:
             rows["chain + periodic (z)"] += block_errors(tr, chain(tr, z)[axis], axis)
             rows["chain + periodic (det.)"] += block_errors(tr, chain(tr, PeriodicOptions())[axis],
                                                             axis)
+        if chain_cal is not None:
+            rows["chain, calibrated"] += block_errors(tr, chain_cal(tr)[axis], axis)
+            rows["calibrated + per. (z)"] += block_errors(tr, chain_cal(tr, z)[axis], axis)
+            rows["calibrated + per. (det.)"] += block_errors(
+                tr, chain_cal(tr, PeriodicOptions())[axis], axis)
         if chain_js is not None:
             rows["chain, J_m from data sheet"] += block_errors(tr, chain_js(tr)[axis], axis)
         if chain_true is not None:

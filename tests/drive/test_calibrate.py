@@ -270,3 +270,31 @@ def test_calibration_on_the_simulator_beats_the_air_cut_model() -> None:
     assert back.axes["x"].effects["transfer"] == res.model.axes["x"].effects["transfer"]
     est_back, _ = errs(back)
     assert np.array_equal(est_back, est_after)
+
+
+def test_net_torque_undoes_a_causal_air_cut_stage() -> None:
+    """Causal stage (taps on the backward second difference behind the 50 Hz Butterworth, the
+    mode identified from 250 Hz traces): the chain's inertia torque on a sampled cosine
+    following error, run through ``TransferParams.predict`` in the time domain, is what
+    ``net_torque_lines`` adds back per line, to 1e-6 of its amplitude (steady state: the
+    Butterworth's transient has decayed after 1 s)."""
+    from spindlewatch.drive.calibrate import Lines, net_torque_lines
+    from spindlewatch.drive.effects.transfer import TransferParams
+    from spindlewatch.drive.signals import AxisSignals
+    from spindlewatch.machine import AxisConfig
+
+    fs, f, sk, j0 = 250.0, 20.0, -353.4, 3.2e-3
+    tp = TransferParams((j0, -0.4 * j0, 0.1 * j0, 0.0), 50.0, 0.3, 0)
+    n = 2000
+    t = np.arange(n) / fs
+    e = 1e-2 * np.cos(2 * np.pi * f * t + 0.7)
+    cfg = AxisConfig(screw_lead_mm=10.0, gear_ratio=1.5, moves="workpiece", vertical=False)
+    sig = AxisSignals.from_arrays(t, e, np.zeros(n), np.zeros(n), cfg, fs=fs)
+    tau = tp.predict(sig)  # the chain's inertia torque [N*m] (no set-point inertia here)
+    lines = Lines(np.array([f]), np.array([0.0 + 0.0j]), np.array([1e-2 * np.exp(0.7j)]),
+                  np.array([0.0 + 0.0j]), np.array([1.0]))
+    u = net_torque_lines(lines, tp, fs, sk)[0]
+    want = sk * tau  # undoing the stage adds back s k_F times its torque
+    tail = slice(1000, None)
+    got = np.real(u * np.exp(2j * np.pi * f * t))
+    assert np.max(np.abs(got[tail] - want[tail])) < 1e-6 * np.max(np.abs(want))

@@ -126,3 +126,42 @@ def test_cli_identify_refuses_no_motion(tmp_path: Path, capsys: pytest.CaptureFi
     _, _, mt = _write_traces(tmp_path, synth)
     assert main(["identify", str(p), "--machine", str(mt), "-o", str(tmp_path / "m.json")]) == 2
     assert "does not move" in capsys.readouterr().err
+
+
+def test_cli_identify_with_calibration(tmp_path: Path, synth: Any,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """``identify --calibration CAL.csv``: a cut at 600 1/min with a known force at 10 and
+    40 Hz on a rigid axis (torque = J x'' + s F / k_F + friction, x'' exact) calibrates the
+    transfer stage (the note is printed and kept in the model file); a calibration trace whose
+    spindle stands gives exit 2 and says what the trace needs; a missing file names it."""
+    pi, pp, mt = _write_traces(tmp_path, synth)
+    cfg = synth.CFG
+    n = 1500
+    t = np.arange(n) / FS
+    w1, w4 = 2 * np.pi * 10.0, 2 * np.pi * 40.0
+    e = 0.005 * np.cos(w1 * t) + 0.002 * np.cos(w4 * t + 0.5)
+    acc = -0.005 * w1 ** 2 * np.cos(w1 * t) - 0.002 * w4 ** 2 * np.cos(w4 * t + 0.5)
+    x_set = 2.0 * t
+    v = 2.0 - 0.005 * w1 * np.sin(w1 * t) - 0.002 * w4 * np.sin(w4 * t + 0.5)
+    force = 300.0 * np.cos(w1 * t) + 800.0 * np.cos(w4 * t + 0.3)
+    j = 0.01 * cfg.motor_rad_per_mm
+    tau = j * acc + cfg.tool_force_sign * force / cfg.force_per_torque \
+        + np.tanh(v / 0.01) * 0.5 + 1e-3 * v
+    cal = Trace(time_s=t, axes={"x": AxisTrace(tau, x_set + e, x_set)},
+                spindle_rpm=np.full(n, 600.0), ref_force_n={"x": force})
+    pc = tmp_path / "cal.csv"
+    write_trace(cal, pc)
+    model = tmp_path / "model.json"
+    capsys.readouterr()
+    assert main(["identify", str(pi), "--machine", str(mt), "-o", str(model),
+                 "--calibration", str(pc)]) == 0
+    out = capsys.readouterr().out
+    assert "X calibration ok" in out and "force lines" in out
+    notes = json.loads(model.read_text())["axes"]["x"]["notes"]
+    assert any("calibrated on" in m for m in notes)
+    assert main(["identify", str(pi), "--machine", str(mt), "-o", str(model),
+                 "--calibration", str(pp)]) == 2
+    assert "constant spindle speed" in capsys.readouterr().err
+    assert main(["identify", str(pi), "--machine", str(mt), "-o", str(model),
+                 "--calibration", str(tmp_path / "nope.csv")]) == 2
+    assert "nope.csv" in capsys.readouterr().err

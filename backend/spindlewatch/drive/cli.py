@@ -1,6 +1,7 @@
 """``spindlewatch identify | estimate | score``: the drive chain from the command line.
 
     spindlewatch identify IDENT.csv --machine M.toml -o MODEL.json [--report out.html]
+                          [--calibration CAL.csv ...]
     spindlewatch estimate TRACE.csv --model MODEL.json --machine M.toml
                           [--method chain|dolen|observer] [--components] -o F.csv
     spindlewatch score TRACE.csv F.csv [--machine M.toml] [--report out.html]
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from spindlewatch.drive.calibrate import calibrate
 from spindlewatch.drive.estimate import direct_motor_force, estimate
 from spindlewatch.drive.identify import IdentificationError, identify
 from spindlewatch.drive.metrics import score
@@ -41,6 +43,10 @@ def register(sub: Any) -> None:
     p.add_argument("--machine", required=True, help="machine description (.toml/.json)")
     p.add_argument("-o", "--output", required=True, help="model file to write (.json)")
     p.add_argument("--report", help="optional HTML report with plots (offline plotly)")
+    p.add_argument("--calibration", action="append", default=[], metavar="CAL",
+                   help="trace of cuts with a reference force (f<axis>_ref_n, e.g. a "
+                        "dynamometer run at commissioning): calibrate each axis' transfer stage "
+                        "on it (drive/calibrate.py); repeatable")
     p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("estimate", help="process force on the tool from a trace",
@@ -87,10 +93,21 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         trace, machine = _load(args.trace, args.machine)
         assert machine is not None
         res = identify(trace, machine)
+        model = res.model
+        cal = None
+        if args.calibration:
+            cal_traces = []
+            for path in args.calibration:
+                try:
+                    cal_traces.append(read_trace(path))
+                except (TraceValidationError, OSError) as e:
+                    raise ValueError(f"calibration trace {path}: {e}") from e
+            cal = calibrate(model, cal_traces, machine)
+            model = cal.model
     except (TraceValidationError, MachineDescriptionError, IdentificationError,
             OSError, ValueError) as e:
         return _fail(str(e))
-    res.model.save(args.output)
+    model.save(args.output)
     for m in res.report.modules:
         q = m.quality
         fig = (f"rms {q['rms_before_nm']:.4g} -> {q['rms_after_nm']:.4g} N*m"
@@ -99,11 +116,16 @@ def _cmd_identify(args: argparse.Namespace) -> int:
               f" {fig}")
     for n in res.report.notes():
         print(f"  note: {n}")
+    if cal is not None:
+        for a, c in cal.axes.items():
+            print(f"{a.upper()} calibration ok      {c.note()}")
+        for a, why in cal.skipped.items():
+            print(f"{a.upper()} calibration skipped: {why}")
     print(f"wrote {args.output}")
     if args.report:
         from spindlewatch.drive.report_html import identification_report
 
-        Path(args.report).write_text(identification_report(trace, machine, res.model),
+        Path(args.report).write_text(identification_report(trace, machine, model),
                                      encoding="utf-8")
     return 0
 

@@ -246,7 +246,9 @@ class TransferParams:
     two-mass mode (module doc, needs lookahead 2): antiresonance_hz f_z [Hz] (0: rigid, the
     default, so model files written before it load unchanged), motor_share beta_2 = m_M / m_tot
     [-], zeta_z : zeta_r of G^-1 [-] (identified >= ZETA_REG; used >= ZETA_MIN), tau_s :
-    d / k [s]."""
+    d / k [s]; zeta_calibrated : the spring's damping fitted on a known force
+    (drive/calibrate.py; 0: not calibrated), used by the periodic stage's per-harmonic
+    inverse (:meth:`inverse_g_response`) [-]."""
 
     name: ClassVar[str] = "transfer"
     # Butterworth at fc >= 6 Hz: decay rate 0.707*2*pi*6 = 26.7 1/s -> 1e-12 within 1.1 s;
@@ -261,6 +263,7 @@ class TransferParams:
     motor_share: float = 0.0
     zeta_z: float = ZETA_REG
     tau_s: float = 0.0
+    zeta_calibrated: float = 0.0
 
     @property
     def two_mass(self) -> bool:
@@ -298,11 +301,14 @@ class TransferParams:
     def inverse_g_response(self, freqs_hz: FloatArray, fs: float, *,
                            analog: bool = False) -> npt.NDArray[np.complex128]:
         """G^-1 of (*) per frequency [-]: the chain's Tustin filter at z = e^{jwT}
-        (``inverse_g``), or with ``analog`` the continuous-time w_z^2 (1 + jw tau) /
-        (w_z^2 - w^2 + 2j zeta_r w_z w) it discretises (same zeta_r, no frequency warping:
-        prewarped at w_z, Tustin maps w to w_z tan(wT/2) / tan(w_z T/2), which at f_z 921 Hz and
-        2.5 kHz puts 320 Hz at 0.19 f_z instead of 0.35 f_z: |G^-1| 1.036 against 1.137).
-        Ones in the rigid mode."""
+        (``inverse_g``, regularised zeta_r), or with ``analog`` the continuous-time
+        w_z^2 (1 + jw tau) / (w_z^2 - w^2 + 2j zeta w_z w) without frequency warping
+        (prewarped at w_z, Tustin maps w to w_z tan(wT/2) / tan(w_z T/2), which at f_z 921 Hz
+        and 2.5 kHz puts 320 Hz at 0.19 f_z instead of 0.35 f_z: |G^-1| 1.036 against 1.137),
+        zeta = ``zeta_calibrated`` where a known-force calibration fitted the spring's damping
+        (drive/calibrate.py: f_z is then known from the load side, so the regularisation
+        against a misplaced f_z does not apply), else zeta_r (>= ZETA_MIN). Ones in the rigid
+        mode."""
         f = np.asarray(freqs_hz, dtype=np.float64)
         if not self.two_mass:
             return np.ones(f.shape, np.complex128)
@@ -310,6 +316,8 @@ class TransferParams:
         wz = 2.0 * math.pi * self.antiresonance_hz
         zeta = max(self.zeta_z, ZETA_MIN)
         if analog:
+            if self.zeta_calibrated > 0.0:
+                zeta = max(self.zeta_calibrated, ZETA_MIN)
             w = 2.0 * math.pi * f
             return np.asarray(wz * wz * (1.0 + 1j * w * self.tau_s)
                               / (wz * wz - w * w + 2j * zeta * wz * w), dtype=np.complex128)
