@@ -298,3 +298,32 @@ def test_net_torque_undoes_a_causal_air_cut_stage() -> None:
     tail = slice(1000, None)
     got = np.real(u * np.exp(2j * np.pi * f * t))
     assert np.max(np.abs(got[tail] - want[tail])) < 1e-6 * np.max(np.abs(want))
+
+
+def test_negligible_windows_are_dropped() -> None:
+    """Two runs at 2400 1/min: the reference 800 N at 160 Hz, then the same line at 1e-3 N (a
+    fade's tail, dynamometer noise). The second run's windows (RMS below MIN_WINDOW_SHARE of
+    the largest) give no lines: with their 1 / RMS weight they would outweigh the real ones
+    by 8e5."""
+    from spindlewatch.drive.calibrate import MIN_WINDOW_SHARE
+
+    n = 7500
+    t = np.arange(2 * n) / FS
+    amp = np.where(t < n / FS, 800.0, 1e-3)
+    ref = amp * np.cos(2 * math.pi * 160.0 * t)
+    assert 1e-3 < MIN_WINDOW_SHARE * 800.0
+    rpm = np.where(t < n / FS, 2400.0, 2412.0)  # two runs of constant speed
+    lines = harmonic_lines(ref, np.zeros(t.size), ref, rpm, np.zeros(t.size), FS)
+    assert lines.freqs_hz.size > 0
+    np.testing.assert_allclose(np.abs(lines.ref), 800.0, rtol=1e-6)
+
+
+def test_a_reference_that_does_not_fit_is_refused() -> None:
+    """The reference of the rigid closed form with its sign flipped (a dynamometer axis the
+    other way round): no fit beats the air-cut stage, CalibrationError says so and what to
+    check."""
+    lines, _ = _lines("rigid")
+    flipped = Lines(lines.freqs_hz, lines.chain, lines.error, -lines.ref, lines.weight)
+    with pytest.raises(CalibrationError) as ei:
+        fit_transfer_lines(flipped, TP_RIGID, FS, SK)
+    assert "sign" in str(ei.value) and "air-cut stage" in str(ei.value)

@@ -14,7 +14,8 @@ setpoint acceleration below CRUISE_ACCEL_MM_S2: the setpoint carries no harmonic
 windows of whole revolutions of at least ``WINDOW_S``: the DFT at each spindle order k f_0
 (0 < k f_0 <= ALIGNED_BAND fs, the band where the periodic stage applies the exact
 acceleration) of the chain's force F_c, of the following error E [mm] and of the reference F;
-a line is kept where the reference carries at least ``MIN_LINE_SHARE`` of its window's RMS.
+a line is kept where the reference carries at least ``MIN_LINE_SHARE`` of its window's RMS,
+in windows whose RMS is at least ``MIN_WINDOW_SHARE`` of the trace's largest.
 
 Model per line (w = 2 pi f; s k_F the tool sign times the force per torque; J in N*m per
 mm/s^2; the chain's own transfer stage undone first, ``periodic.harmonic_gains`` notation):
@@ -66,6 +67,8 @@ EDGE_S = 0.1
 CRUISE_AVG_S = 0.02
 CRUISE_ACCEL_MM_S2 = 1.0
 """Constant feed: the setpoint acceleration's CRUISE_AVG_S average below this [mm/s^2]."""
+MIN_WINDOW_SHARE = 0.05
+"""Least RMS reference force of a window over the largest window's of the trace [-]."""
 MIN_LINE_SHARE = 0.05
 """Least amplitude of a reference line over its window's RMS force [-]."""
 MIN_LINES = 6
@@ -74,6 +77,8 @@ TWO_MASS_GAIN = 0.7
 """The two-mass model is kept where its misfit is below this times the rigid one's [-]."""
 MAX_ANTIRESONANCE_SHARE = 0.45
 """Highest f_z / fs the fit admits (the Tustin inverse needs f_z below Nyquist) [-]."""
+MAX_MISFIT = 0.5
+"""A fit that leaves more than this of the lines unexplained is refused [-]."""
 ZETA_GRID = (0.02, 0.035, 0.05, 0.08, 0.12, 0.2, 0.35)
 
 
@@ -159,6 +164,10 @@ def harmonic_lines(force_n: FloatArray, error_mm: FloatArray, ref_n: FloatArray,
                 for k in np.flatnonzero(keep):
                     out.append((float(orders[k] * f0), complex(fc[k]), complex(ee[k]),
                                 complex(rf[k]), 1.0 / rms_ref))
+    if out:  # windows of negligible force (fades, filter tails, dynamometer noise): dropped,
+        # their 1 / RMS weight would make them dominate
+        top = max(1.0 / q[4] for q in out)
+        out = [q for q in out if 1.0 / q[4] >= MIN_WINDOW_SHARE * top]
     if not out:
         return Lines(np.zeros(0), np.zeros(0, complex), np.zeros(0, complex),
                      np.zeros(0, complex), np.zeros(0))
@@ -241,6 +250,8 @@ def fit_transfer_lines(lines: Lines, tp: TransferParams, fs: float, sk: float
     before = _misfit(lines.chain, lines)
     w2 = (2.0 * np.pi * f) ** 2
     j_r, mis_r = _solve(u, (sk * w2 * lines.error)[:, None], lines)
+    if j_r[0] <= 0.0:  # a negative inertia explains nothing physical
+        mis_r = math.inf
     rigid = replace(tp, taps_nm_per_mm_s2=(float(j_r[0]),), lookahead_samples=LOOKAHEAD,
                     antiresonance_hz=0.0, motor_share=0.0, tau_s=0.0)
     fz_hi = MAX_ANTIRESONANCE_SHARE * fs
@@ -266,11 +277,18 @@ def fit_transfer_lines(lines: Lines, tp: TransferParams, fs: float, sk: float
         fz, zeta, jm, jl = math.exp(sol.x[0]), float(sol.x[1]), float(sol.x[2]), float(sol.x[3])
         const, cols = _design(u, lines, sk, g_analog(f, fz, zeta))
         mis_t = _misfit(const + cols @ np.array([jm, jl]), lines)
-        if jm > 0.0 and jl > 0.0:
+        share = jm / (jm + jl) if jm + jl > 0.0 else 0.0
+        if 0.01 < share < 0.99 and fz > 1.01 * MIN_ANTIRESONANCE_HZ:
             two = replace(tp, taps_nm_per_mm_s2=(jm + jl,), lookahead_samples=LOOKAHEAD,
-                          antiresonance_hz=fz, motor_share=jm / (jm + jl),
+                          antiresonance_hz=fz, motor_share=share,
                           zeta_z=inverse_damping(zeta), tau_s=2.0 * zeta / (2.0 * math.pi * fz),
                           zeta_calibrated=max(zeta, ZETA_MIN))
+    if min(mis_r, mis_t) >= min(before, MAX_MISFIT):
+        raise CalibrationError(
+            f"neither a rigid ({100 * mis_r:.3g} %) nor a two-mass fit ({100 * mis_t:.3g} %) "
+            f"explains the {f.size} force lines better than the air-cut stage "
+            f"({100 * before:.3g} %) and within {100 * MAX_MISFIT:g} %: the reference force "
+            "does not match the trace (sign, units, time offset?)")
     use_two = two is not None and mis_t < TWO_MASS_GAIN * mis_r
     chosen = two if use_two and two is not None else rigid
     return TransferCalibration(chosen, before, mis_r, mis_t, int(f.size),
