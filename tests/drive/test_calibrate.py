@@ -311,7 +311,7 @@ def test_negligible_windows_are_dropped() -> None:
     t = np.arange(2 * n) / FS
     amp = np.where(t < n / FS, 800.0, 1e-3)
     ref = amp * np.cos(2 * math.pi * 160.0 * t)
-    assert 1e-3 < MIN_WINDOW_SHARE * 800.0
+    assert MIN_WINDOW_SHARE * 800.0 > 1e-3
     rpm = np.where(t < n / FS, 2400.0, 2412.0)  # two runs of constant speed
     lines = harmonic_lines(ref, np.zeros(t.size), ref, rpm, np.zeros(t.size), FS)
     assert lines.freqs_hz.size > 0
