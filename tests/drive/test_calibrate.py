@@ -148,7 +148,8 @@ def test_harmonic_lines_on_a_synthetic_series() -> None:
                      + 400.0 * np.cos(2 * math.pi * 160.0 * tr), 0.0)
     error = 0.5 + np.where(run, 0.002 * np.cos(2 * math.pi * 160.0 * tr - 1.0), 0.0)
     rpm = np.where(run, 2400.0, 0.0)
-    lines = harmonic_lines(force, error, ref, rpm, np.zeros(t.size), FS)
+    lines = harmonic_lines(force, error, ref, rpm, np.where(run, 5.0, 0.0), np.zeros(t.size),
+                           FS)
     assert lines.freqs_hz.size == 22
     assert set(lines.freqs_hz.tolist()) == {40.0, 160.0}
     at40 = lines.freqs_hz == 40.0
@@ -161,8 +162,13 @@ def test_harmonic_lines_on_a_synthetic_series() -> None:
     np.testing.assert_allclose(lines.error[at40], 0.0, rtol=0, atol=1e-12)
     np.testing.assert_allclose(lines.weight, 1.0 / rms, rtol=1e-9)
     # the standstill alone: no lines at all
-    alone = harmonic_lines(force[:n0], error[:n0], ref[:n0], rpm[:n0], np.zeros(n0), FS)
+    alone = harmonic_lines(force[:n0], error[:n0], ref[:n0], rpm[:n0], np.zeros(n0),
+                           np.zeros(n0), FS)
     assert alone.freqs_hz.size == 0
+    # the spindle turns and the force acts but the axis stands (v_set 0: pre-sliding, the drive
+    # is blind there): no lines either
+    still = harmonic_lines(force, error, ref, rpm, np.zeros(t.size), np.zeros(t.size), FS)
+    assert still.freqs_hz.size == 0
 
 
 def test_too_few_lines_says_what_the_trace_needs() -> None:
@@ -313,7 +319,8 @@ def test_negligible_windows_are_dropped() -> None:
     ref = amp * np.cos(2 * math.pi * 160.0 * t)
     assert MIN_WINDOW_SHARE * 800.0 > 1e-3
     rpm = np.where(t < n / FS, 2400.0, 2412.0)  # two runs of constant speed
-    lines = harmonic_lines(ref, np.zeros(t.size), ref, rpm, np.zeros(t.size), FS)
+    lines = harmonic_lines(ref, np.zeros(t.size), ref, rpm, np.full(t.size, 5.0),
+                           np.zeros(t.size), FS)
     assert lines.freqs_hz.size > 0
     np.testing.assert_allclose(np.abs(lines.ref), 800.0, rtol=1e-6)
 

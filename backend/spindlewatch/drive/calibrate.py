@@ -10,7 +10,8 @@ commissioning) re-fits each axis' transfer stage at the spindle harmonics, the f
 ripple and other stages stay as the air cut identified them.
 
 Lines. Per run of constant spindle speed (``dolen.speed_segments``) and constant feed (the
-setpoint acceleration below CRUISE_ACCEL_MM_S2: the setpoint carries no harmonics), cut into
+setpoint acceleration below CRUISE_ACCEL_MM_S2: the setpoint carries no harmonics; at least
+MIN_FEED_MM_S: a standing axis holds its load in pre-sliding friction), cut into
 windows of whole revolutions of at least ``WINDOW_S``: the DFT at each spindle order k f_0
 (0 < k f_0 <= ALIGNED_BAND fs, the band where the periodic stage applies the exact
 acceleration) of the chain's force F_c, of the following error E [mm] and of the reference F;
@@ -67,6 +68,8 @@ EDGE_S = 0.1
 CRUISE_AVG_S = 0.02
 CRUISE_ACCEL_MM_S2 = 1.0
 """Constant feed: the setpoint acceleration's CRUISE_AVG_S average below this [mm/s^2]."""
+MIN_FEED_MM_S = 0.5
+"""Least setpoint speed of a line's window [mm/s] (a standing axis is not calibrated on)."""
 MIN_WINDOW_SHARE = 0.05
 """Least RMS reference force of a window over the largest window's of the trace [-]."""
 MIN_LINE_SHARE = 0.05
@@ -131,14 +134,19 @@ class TransferCalibration:
 
 
 def harmonic_lines(force_n: FloatArray, error_mm: FloatArray, ref_n: FloatArray,
-                   spindle_rpm: FloatArray, a_set: FloatArray, fs: float) -> Lines:
-    """The lines of one axis of one trace (module doc)."""
+                   spindle_rpm: FloatArray, v_set: FloatArray, a_set: FloatArray,
+                   fs: float) -> Lines:
+    """The lines of one axis of one trace (module doc); v_set [mm/s], a_set [mm/s^2] the
+    axis' setpoint speed and acceleration."""
     fmax = ALIGNED_BAND * fs
     edge = round(EDGE_S * fs)
     # constant feed: the setpoint acceleration averaged over CRUISE_AVG_S below
-    # CRUISE_ACCEL (a quantised or rounded setpoint gives single-sample spikes)
-    cruise = np.abs(uniform_filter1d(np.asarray(a_set, np.float64),
-                                     max(1, round(CRUISE_AVG_S * fs)))) < CRUISE_ACCEL_MM_S2
+    # CRUISE_ACCEL (a quantised or rounded setpoint gives single-sample spikes), and moving:
+    # a standing axis holds the load in its pre-sliding friction, where the drive is blind
+    avg = max(1, round(CRUISE_AVG_S * fs))
+    cruise = ((np.abs(uniform_filter1d(np.asarray(a_set, np.float64), avg)) < CRUISE_ACCEL_MM_S2)
+              & (np.abs(uniform_filter1d(np.asarray(v_set, np.float64), avg))
+                 >= MIN_FEED_MM_S))
     out: list[tuple[float, complex, complex, complex, float]] = []
     for s0, s1, f0 in speed_segments(spindle_rpm):
         if abs(spindle_rpm[s0]) <= 1.0 or f0 > fmax:
@@ -332,10 +340,10 @@ def calibrate(model: DriveModel, traces: Sequence[Trace], machine: MachineDescri
         force = estimate(tr, machine, model, stalled=None).force_n
         for a in axes:
             ax = tr.axes[a]
-            _, a_set = speed_accel(np.asarray(ax.pos_set_mm, np.float64), fs)
+            v_set, a_set = speed_accel(np.asarray(ax.pos_set_mm, np.float64), fs)
             parts.setdefault(a, []).append(harmonic_lines(
                 force[a], np.asarray(ax.pos_mm) - np.asarray(ax.pos_set_mm), refs[a],
-                tr.spindle_rpm, a_set, fs))
+                tr.spindle_rpm, v_set, a_set, fs))
     result: dict[str, TransferCalibration] = {}
     axes_out = dict(model.axes)
     shas = ",".join(trace_checksum(t)[:12] for t in traces)
