@@ -334,3 +334,15 @@ def test_a_reference_that_does_not_fit_is_refused() -> None:
     with pytest.raises(CalibrationError) as ei:
         fit_transfer_lines(flipped, TP_RIGID, FS, SK)
     assert "sign" in str(ei.value) and "air-cut stage" in str(ei.value)
+
+
+def test_fit_model_is_the_periodic_stages_inverse() -> None:
+    """The G_a the fit uses is exactly what the calibrated TransferParams give the periodic
+    stage (``inverse_g_response(analog=True)`` with tau = 2 zeta / w_z, zeta_calibrated =
+    zeta), to rounding: a fit to one and a use of the other would bias every line."""
+    f = _freqs()
+    tp = TransferParams((J_M + J_L,), 312.5, 0.0, 2, antiresonance_hz=FZ,
+                        motor_share=J_M / (J_M + J_L), zeta_z=0.1,
+                        tau_s=2.0 * ZETA / (2.0 * math.pi * FZ), zeta_calibrated=ZETA)
+    np.testing.assert_allclose(g_analog(f, FZ, ZETA), tp.inverse_g_response(f, FS, analog=True),
+                               rtol=1e-13)

@@ -58,6 +58,7 @@ from spindlewatch.drive.effects.transfer import (
 from spindlewatch.drive.model import AxisModel, DriveModel, trace_checksum
 from spindlewatch.drive.periodic import fir_response
 from spindlewatch.drive.rdft import ComplexArray, choose_window
+from spindlewatch.drive.signals import speed_accel, true_runs
 from spindlewatch.machine import MachineDescription
 from spindlewatch.traces.trace import Trace, ref_force_col
 
@@ -154,12 +155,12 @@ def harmonic_lines(force_n: FloatArray, error_mm: FloatArray, ref_n: FloatArray,
         # the number of revolutions closest to a whole number of samples (least leakage)
         length, _ = choose_window(fs, f0, min_window_s=WINDOW_S, max_samples=1 << 20)
         orders = np.arange(1, int(fmax // f0) + 1)
-        for a, b in _runs(cruise[s0:s1]):
+        basis = np.exp(-2j * np.pi * np.outer(orders * f0, np.arange(length) / fs)) \
+            * (2.0 / length)  # phasors relative to each window's first sample
+        for a, b in zip(*true_runs(cruise[s0:s1]), strict=True):
             a, b = s0 + a + edge, s0 + b - edge
             for w0 in range(a, b - length + 1, length):
                 sl = slice(w0, w0 + length)
-                t = np.arange(length) / fs
-                basis = np.exp(-2j * np.pi * np.outer(orders * f0, t)) * (2.0 / length)
                 rf = basis @ ref_n[sl]
                 rms_ref = float(np.sqrt(np.mean(ref_n[sl] ** 2)))
                 if rms_ref <= 0.0:
@@ -182,12 +183,6 @@ def harmonic_lines(force_n: FloatArray, error_mm: FloatArray, ref_n: FloatArray,
     f, c, e, r, w = (np.array(v) for v in zip(*out, strict=True))
     return Lines(f.astype(np.float64), c.astype(np.complex128), e.astype(np.complex128),
                  r.astype(np.complex128), w.astype(np.float64))
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of the True runs of ``mask``."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
 
 
 def g_analog(freqs_hz: FloatArray, fz_hz: float, zeta: float) -> ComplexArray:
@@ -320,7 +315,6 @@ def calibrate(model: DriveModel, traces: Sequence[Trace], machine: MachineDescri
     lines or without a transfer stage are left as they are (``skipped`` says why); none
     calibrated raises CalibrationError."""
     from spindlewatch.drive.estimate import estimate, trace_fs
-    from spindlewatch.drive.signals import speed_accel
 
     fs = model.fs_hz
     parts: dict[str, list[Lines]] = {}

@@ -153,6 +153,12 @@ class AxisSignals:
                                fs=fs if fs is not None else trace.fs, axis=axis)
 
 
+def true_runs(mask: npt.ArrayLike) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """(starts, stops) of the runs of True in ``mask``: run k is [starts[k], stops[k])."""
+    d = np.diff(np.concatenate([[0], np.asarray(mask).astype(np.int8), [0]]))
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
 def settled_rest(v_set: FloatArray, fs: float, settle_s: float = 0.25) -> npt.NDArray[np.bool_]:
     """True where the setpoint has stood still for at least ``settle_s`` [s] (loop settled)."""
     still = np.abs(v_set) < 1e-9

@@ -55,6 +55,7 @@ import numpy.typing as npt
 
 from spindlewatch.drive.crossref import ROUGH_COEFFICIENTS
 from spindlewatch.drive.cutting_model import MillingGeometry, milling_regressors
+from spindlewatch.drive.signals import true_runs
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -155,8 +156,7 @@ def reconstruct(known_force_n: FloatArray, *, known_axis: str, stalled_q: BoolAr
     # runs of the condition at least one averaging window long, each processed on its own
     # (every quantity is causal within the run; the forgetting restarts at the run's start);
     # all runs at once on the concatenation of their samples, the running sums restarted per run
-    d = np.diff(np.concatenate([[0], cond.astype(np.int8), [0]]))
-    starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    starts, stops = true_runs(cond)
     keep = stops - starts >= m
     starts, stops = starts[keep], stops[keep]
     if starts.size == 0:

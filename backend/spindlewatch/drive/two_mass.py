@@ -38,6 +38,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from spindlewatch.drive.feed_model import backward_velocity, drive_forces_from_ref, motor_force
 from spindlewatch.drive.rdft import RDFTBank
+from spindlewatch.drive.signals import true_runs
 from spindlewatch.machine import MachineDescription
 from spindlewatch.traces.trace import Trace
 
@@ -263,8 +264,7 @@ def excitation_window(pos_set_mm: FloatArray, fs: float, min_hz: float = FRF_MIN
     on = ms > 0.0025 * float(np.max(ms)) if np.max(ms) > 0 else np.zeros(x.size, bool)
     if not on.any():
         return None
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
-    starts, stops = edges[::2], edges[1::2]
+    starts, stops = true_runs(on)
     k = int(np.argmax(stops - starts))
     pad = int(0.25 * fs)
     i0, i1 = max(int(starts[k]) - pad, 0), min(int(stops[k]) + pad, x.size)

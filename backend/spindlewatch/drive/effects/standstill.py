@@ -64,7 +64,7 @@ import numpy as np
 import numpy.typing as npt
 
 from spindlewatch.drive.effects.base import BoolArray, ChainContext, FitContext, Fitted, FloatArray
-from spindlewatch.drive.signals import AxisSignals, settled_rest
+from spindlewatch.drive.signals import AxisSignals, settled_rest, true_runs
 
 IntArray = npt.NDArray[np.int64]
 
@@ -294,9 +294,8 @@ class StandstillParams:
 
 def _pt1_runs(sig: AxisSignals, T: float, thr: float) -> list[tuple[int, int]]:
     """(start, stop) of the standstill runs the PT1 decision gives."""
-    st = np.abs(pt1(sig.v_set, T, sig.fs)) < thr
-    e = np.flatnonzero(np.diff(np.concatenate([[0], st.astype(np.int8), [0]])))
-    return [(int(a), int(b)) for a, b in zip(e[::2], e[1::2], strict=True)]
+    starts, stops = true_runs(np.abs(pt1(sig.v_set, T, sig.fs)) < thr)
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
 
 
 def fit_standstill(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fitted:
@@ -314,9 +313,8 @@ def fit_standstill(sig: AxisSignals, target: FloatArray, fctx: FitContext) -> Fi
     held_tau = sig.torque_nm - (0.0 if g is None else g)
     # per settled rest run its median held torque; B = the largest held (a run counts once,
     # however long it lasts)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], rest.astype(np.int8), [0]])))
-    per_run = [float(np.median(held_tau[a:b])) for a, b in zip(edges[::2], edges[1::2],
-                                                               strict=True) if b - a >= 5]
+    per_run = [float(np.median(held_tau[a:b])) for a, b in zip(*true_runs(rest), strict=True)
+               if b - a >= 5]
     if per_run:
         erase = max(abs(h) for h in per_run)
     else:
