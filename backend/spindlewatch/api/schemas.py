@@ -8,7 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$"
 
-TraceKind = Literal["process", "identification"]
+TraceKind = Literal["process", "identification", "calibration"]
 TorqueSignal = Literal["actual", "setpoint"]
 PositionSide = Literal["load", "motor"]
 Quantity = Literal["fr", "fa", "p", "revs", "damage"]

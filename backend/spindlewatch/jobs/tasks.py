@@ -84,6 +84,8 @@ def execute_job(job_id: int, db_url: str, blob_root: str) -> str:
     try:
         if job.kind == "identify":
             _identify(db, blobs, job_id)
+        elif job.kind == "calibrate":  # a known-force cut: new model version
+            _calibrate(db, blobs, job_id)
         elif job.kind == "diagnose":  # issue 8: report + augmented model version
             run_diagnosis(db, blobs, job_id)
         else:
@@ -125,6 +127,52 @@ def _identify(db: Database, blobs: LocalBlobStore, job_id: int) -> None:
         for dep in repos.dependents(s, job.id):
             dep.model_version = row.version
             s.get_one(TraceRow, dep.trace_id).model_version = row.version
+
+
+def _calibrate(db: Database, blobs: LocalBlobStore, job_id: int) -> None:
+    """The pinned model version (``job.model_version``: current at upload, or the one the
+    first identification produced) calibrated on the trace's reference force
+    (``drive.calibrate.calibrate``), stored as the NEXT model version; its report holds per
+    axis the calibration note and misfits, and the axes left as they were with why. A
+    ``CalibrationError`` (no axis calibrated: too few force lines, a fit no better than the
+    air-cut stage, another sample rate) fails the attempt with its message."""
+    from spindlewatch.drive.calibrate import calibrate
+    from spindlewatch.drive.model import DriveModel
+
+    with db.session() as s:
+        job = s.get_one(Job, job_id)
+        trace_row = s.get_one(TraceRow, job.trace_id)
+        machine = MachineDescription.from_dict(s.get_one(Machine, job.machine_id).description)
+        base = job.model_version
+        if base is None:
+            raise RuntimeError(f"calibration job {job_id} has no drive model version to "
+                               "calibrate: upload an identification trace first")
+        mrow = repos.model_version(s, job.machine_id, base)
+        if mrow is None:
+            raise RuntimeError(f"drive model version {base} of machine {job.machine_id} "
+                               "is missing")
+        model_json = mrow.model_json
+    trace = load_trace(blobs, trace_row)
+    _progress(db, job_id, 0.2)
+    result = calibrate(DriveModel.from_json(model_json), [trace], machine)
+    _progress(db, job_id, 0.8)
+    report = {
+        "source": "calibration", "base_model_version": base, "trace_id": trace_row.id,
+        "axes": {a: {"note": c.note(), "misfit_before": c.misfit_before,
+                     "misfit_rigid": c.misfit_rigid, "misfit_two_mass": c.misfit_two_mass,
+                     "n_lines": c.n_lines, "band_hz": list(c.band_hz), "two_mass": c.two_mass}
+                 for a, c in result.axes.items()},
+        "skipped": dict(result.skipped)}
+    with db.session() as s:
+        job = s.get_one(Job, job_id)
+        if job.status == "done":
+            return
+        row = repos.add_model(s, job.machine_id, result.model.to_json(), job.trace_id,
+                              jsonable(report))
+        job.model_version = row.version
+        repos.mark_finished(job, "done", result={"model_version": row.version,
+                                                 "base_model_version": base,
+                                                 "calibrated_axes": sorted(result.axes)})
 
 
 def _process(db: Database, blobs: LocalBlobStore, job_id: int) -> None:

@@ -30,7 +30,7 @@ _FORM_SCHEMA = {
             "the trace file (CSV, gzip CSV or Parquet); its format from the part's Content-Type "
             "or, if that is missing or application/octet-stream, its file name "
             "(*.csv, *.csv.gz, *.parquet)")},
-        "kind": {"type": "string", "enum": ["process", "identification"]},
+        "kind": {"type": "string", "enum": ["process", "identification", "calibration"]},
         "torque_signal": {"type": "string", "enum": ["actual", "setpoint"]},
         "position_side": {"type": "string", "enum": ["load", "motor"]},
         "tool_length_mm": {"type": "number", "minimum": 0, "maximum": 1000},
@@ -52,8 +52,9 @@ _REQ = ("required: here, or as a form field of a multipart body")
                                                    "description": "Idempotent replay"}})
 async def upload_trace(
     machine_id: IdPath, request: Request, state: StateDep, response: Response,
-    kind: Annotated[TraceKind | None, Query(description=f"process | identification ({_REQ})")]
-    = None,
+    kind: Annotated[TraceKind | None, Query(
+        description=f"process | identification | calibration (a cut with a reference force "
+                    f"f<axis>_ref_n that calibrates the current drive model) ({_REQ})")] = None,
     torque_signal: Annotated[TorqueSignal | None, Query(
         description=f"what the torque column holds: actual torque or the torque setpoint "
                     f"({_REQ})")] = None,
@@ -78,7 +79,9 @@ async def upload_trace(
     fields or query parameters). Both are streamed to disk and validated in full before
     anything is stored; an identification trace yields a new drive model version, a process
     trace is estimated with the model version current at its upload (with no model yet, it
-    waits for the pending first identification).
+    waits for the pending first identification), a calibration trace (a cut with a known
+    force in f<axis>_ref_n columns) re-fits that model version's transfer stage on the force
+    and yields a new model version.
     """
     query = ingest.UploadMeta(kind=kind, torque_signal=torque_signal,
                               position_side=position_side, tool_length_mm=tool_length_mm,

@@ -37,7 +37,7 @@ from spindlewatch.api.services import upload_form
 from spindlewatch.machine import MachineDescription
 from spindlewatch.store import repos
 from spindlewatch.store.models import IdempotencyKey, Job, Machine, TraceRow, utcnow
-from spindlewatch.traces.trace import Trace
+from spindlewatch.traces.trace import Trace, ref_force_col
 
 CONTENT_TYPES: dict[str, str] = {
     "text/csv": "csv", "application/csv": "csv",
@@ -46,6 +46,8 @@ CONTENT_TYPES: dict[str, str] = {
     "application/parquet": "parquet",
 }
 SUFFIX = {"csv": ".csv", "csv.gz": ".csv.gz", "parquet": ".parquet"}
+JOB_KIND = {"process": "process", "identification": "identify", "calibration": "calibrate"}
+"""The job an upload of each trace kind queues (``jobs.tasks.execute_job``)."""
 TORQUE_UNITS = {"N*m", "Nm", "N.m", "N·m"}
 POSITION_UNITS = {"mm"}
 
@@ -54,8 +56,10 @@ POSITION_UNITS = {"mm"}
 class UploadParams:
     """Upload metadata (query parameters).
 
-    kind : process | identification; tool_length_mm : tool gauge length [mm] when the file has
-    no tool_length_mm column; torque_signal : actual | setpoint (what the torque column is);
+    kind : process | identification | calibration (a cut with a reference force column
+    f<axis>_ref_n: calibrates the machine's drive model, ``drive.calibrate``);
+    tool_length_mm : tool gauge length [mm] when the file has no tool_length_mm column;
+    torque_signal : actual | setpoint (what the torque column is);
     position_side : load | motor (direct or indirect measuring system); torque_unit /
     position_unit : must be N*m / mm (v1 units; anything else is rejected, never converted);
     start_time : wall-clock time of trace time 0, with a UTC offset (default: the first sample
@@ -71,7 +75,7 @@ class UploadParams:
     start_time: datetime | None
 
 
-REQUIRED = {"kind": "process|identification", "torque_signal": "actual|setpoint",
+REQUIRED = {"kind": "process|identification|calibration", "torque_signal": "actual|setpoint",
             "position_side": "load|motor"}
 
 
@@ -328,6 +332,8 @@ def _validate(raw: Path, fmt: str, desc: MachineDescription, p: UploadParams
                       f"{len(e.errors)} error(s) in the trace; nothing was stored",
                       [_trace_error(q) for q in e.problems]) from e
     warnings = list(trace.meta.get("warnings", [])) + [q.to_dict() for q in mproblems]
+    if p.kind == "calibration":
+        check_reference_force(trace, desc)
     if trace.tool_length_mm is None:
         if p.tool_length_mm is None and p.kind == "process":
             raise Problem(422, "missing-tool-length", "Tool length missing",
@@ -345,6 +351,25 @@ def _validate(raw: Path, fmt: str, desc: MachineDescription, p: UploadParams
                       [field_error("query.tool_length_mm", "differs from the column",
                                    "drop the parameter (the column is used) or fix the file")])
     return trace, warnings
+
+
+def check_reference_force(trace: Trace, desc: MachineDescription) -> None:
+    """422 when a calibration trace has no non-zero reference force on any axis of the machine
+    (``drive.calibrate`` fits only where f<axis>_ref_n carries a force): refused at upload, not
+    after a job has been queued for it."""
+    refs = trace.ref_force_n or {}
+    if any(a in refs and np.any(np.asarray(refs[a]) != 0.0) for a in desc.axes):
+        return
+    errors = [field_error(f"body.{ref_force_col(a)}",
+                          "all zero" if a in refs else "column missing",
+                          f"add the force on the tool along {a.upper()} [N] measured during "
+                          "the cut (e.g. a dynamometer) as column " + ref_force_col(a))
+              for a in desc.axes]
+    cols = ", ".join(ref_force_col(a) for a in desc.axes)
+    raise Problem(422, "missing-reference-force", "Reference force missing",
+                  f"a calibration trace needs a non-zero reference force column ({cols}); "
+                  "nothing was stored. Upload a cut without a known force as kind=process",
+                  errors)
 
 
 def _trace_error(q: Any) -> dict[str, Any]:
@@ -402,15 +427,18 @@ def _record(state: ServiceState, machine_id: int, key: str, sha: str, digest: st
         with state.db.session() as s:
             waits: int | None = None
             version: int | None = None
-            if p.kind == "process":  # pinned to the model current now, else wait for the first
+            if p.kind != "identification":  # pinned to the model current now, else wait for
+                # the first; a calibration calibrates that model, a process trace is estimated
                 version, pending = repos.model_for_new_process(s, machine_id)
                 if pending is not None:
                     waits = pending.id
                 elif version is None:
+                    what = ("estimated" if p.kind == "process"
+                            else "calibrated (calibration re-fits an identified model)")
                     raise Problem(409, "no-drive-model", "No drive model",
-                                  f"machine {machine_id} has no drive model yet, so a process "
-                                  "trace cannot be estimated",
-                                  [field_error("query.kind", "process trace before any model",
+                                  f"machine {machine_id} has no drive model yet, so a {p.kind} "
+                                  f"trace cannot be {what}",
+                                  [field_error("query.kind", f"{p.kind} trace before any model",
                                                "upload an identification trace first "
                                                "(kind=identification)")])
             tool = trace.tool_length_mm
@@ -423,8 +451,8 @@ def _record(state: ServiceState, machine_id: int, key: str, sha: str, digest: st
                 model_version=version, meta={"warnings": warnings})
             s.add(row)
             s.flush()
-            job = Job(machine_id=machine_id, kind="identify" if p.kind == "identification"
-                      else "process", trace_id=row.id, model_version=version, depends_on=waits,
+            job = Job(machine_id=machine_id, kind=JOB_KIND[p.kind], trace_id=row.id,
+                      model_version=version, depends_on=waits,
                       max_attempts=state.settings.job_max_attempts)
             s.add(job)
             s.flush()
