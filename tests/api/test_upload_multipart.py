@@ -216,4 +216,4 @@ def test_openapi_documents_raw_and_multipart_bodies(svc: RunningService) -> None
     assert {"text/csv", "application/gzip", PARQUET, "multipart/form-data"} <= content.keys()
     form = content["multipart/form-data"]["schema"]
     assert form["required"] == ["file"] and form["properties"]["file"]["format"] == "binary"
-    assert form["properties"]["kind"]["enum"] == ["process", "identification"]
+    assert form["properties"]["kind"]["enum"] == ["process", "identification", "calibration"]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated
+from typing import Annotated, get_args
 
 from fastapi import APIRouter, Header, Query, Request, Response
 from sqlalchemy import select
@@ -30,7 +30,7 @@ _FORM_SCHEMA = {
             "the trace file (CSV, gzip CSV or Parquet); its format from the part's Content-Type "
             "or, if that is missing or application/octet-stream, its file name "
             "(*.csv, *.csv.gz, *.parquet)")},
-        "kind": {"type": "string", "enum": ["process", "identification", "calibration"]},
+        "kind": {"type": "string", "enum": list(get_args(TraceKind))},  # as the query's
         "torque_signal": {"type": "string", "enum": ["actual", "setpoint"]},
         "position_side": {"type": "string", "enum": ["load", "motor"]},
         "tool_length_mm": {"type": "number", "minimum": 0, "maximum": 1000},
