@@ -130,10 +130,12 @@ def _identify(db: Database, blobs: LocalBlobStore, job_id: int) -> None:
 
 
 def _calibrate(db: Database, blobs: LocalBlobStore, job_id: int) -> None:
-    """The pinned model version (``job.model_version``: current at upload, or the one the
-    first identification produced) calibrated on the trace's reference force
+    """The machine's newest model version calibrated on the trace's reference force
     (``drive.calibrate.calibrate``), stored as the NEXT model version; its report holds per
-    axis the calibration note and misfits, and the axes left as they were with why. A
+    axis the calibration note and misfits, and the axes left as they were with why. Newest at
+    the time the job runs, not the version pinned at upload (``job.model_version``: current
+    then, or the one the first identification produced): the result becomes the current model,
+    so calibrating an older pin would silently undo an identification that landed since. A
     ``CalibrationError`` (no axis calibrated: too few force lines, a fit no better than the
     air-cut stage, another sample rate) fails the attempt with its message."""
     from spindlewatch.drive.calibrate import calibrate
@@ -143,14 +145,11 @@ def _calibrate(db: Database, blobs: LocalBlobStore, job_id: int) -> None:
         job = s.get_one(Job, job_id)
         trace_row = s.get_one(TraceRow, job.trace_id)
         machine = MachineDescription.from_dict(s.get_one(Machine, job.machine_id).description)
-        base = job.model_version
-        if base is None:
+        mrow = repos.current_model(s, job.machine_id)
+        if mrow is None:
             raise RuntimeError(f"calibration job {job_id} has no drive model version to "
                                "calibrate: upload an identification trace first")
-        mrow = repos.model_version(s, job.machine_id, base)
-        if mrow is None:
-            raise RuntimeError(f"drive model version {base} of machine {job.machine_id} "
-                               "is missing")
+        base = mrow.version
         model_json = mrow.model_json
     trace = load_trace(blobs, trace_row)
     _progress(db, job_id, 0.2)

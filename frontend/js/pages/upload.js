@@ -26,7 +26,8 @@ export async function render(view, _args, query, ctx) {
     ...machines.map((m) => el("option", { value: String(m.id), text: m.name, selected: String(m.id) === query.machine })));
   const kind = el("select", { id: "upload-kind", "aria-label": "Kind" },
     el("option", { value: "process", text: "process (estimate forces, damage)" }),
-    el("option", { value: "identification", text: "identification (new drive model)" }));
+    el("option", { value: "identification", text: "identification (new drive model)" }),
+    el("option", { value: "calibration", text: "calibration (known force: calibrates the drive model)" }));
   const torque = el("select", { id: "upload-torque", "aria-label": "Torque signal" },
     el("option", { value: "actual", text: "actual torque" }), el("option", { value: "setpoint", text: "torque setpoint" }));
   const side = el("select", { id: "upload-side", "aria-label": "Position side" },

@@ -23,8 +23,8 @@ def detail(j: Job) -> str:
         dep = s.get(Job, j.depends_on) if s is not None else None
         state = "" if dep is None else \
             f" ({dep.status}, attempt {dep.attempts} of {dep.max_attempts})"
-        what = "diagnoses the model" if j.kind == "diagnose" else \
-            "is estimated with the drive model version"
+        what = {"diagnose": "diagnoses the model", "calibrate": "calibrates the drive model "
+                "version"}.get(j.kind, "is estimated with the drive model version")
         return (f"waiting for identification job {j.depends_on}{state}: the machine had no "
                 f"drive model when this job was created, so it {what} that job produces; it "
                 "starts when that job is done and fails if that job fails for good")
