@@ -24,3 +24,20 @@ def svc(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
     with service_on_fresh_database(request.param, tmp, job_backoff_s=0.05,
                                    max_upload_bytes=2_000_000) as rs:
         yield rs
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def paused(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+           ) -> Iterator[RunningService]:
+    """A service whose job runner is NOT started: uploads queue their jobs, so the order of
+    events (e.g. a pending identification, then a dependent upload) is fixed, not a race; the
+    test starts the runner itself. ``JOB_MAX_ATTEMPTS`` in the test module sets the retries
+    (default 3)."""
+    tmp: Path = tmp_path_factory.mktemp(f"paused-{request.param}")
+    attempts = int(getattr(request.module, "JOB_MAX_ATTEMPTS", 3))
+    with service_on_fresh_database(request.param, tmp, start_runner=False,
+                                   job_backoff_s=0.05, job_max_attempts=attempts) as rs:
+        try:
+            yield rs
+        finally:
+            rs.state.runner.close()

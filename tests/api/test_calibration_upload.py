@@ -17,34 +17,19 @@ import io
 import math
 import time
 import tomllib
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from spindlewatch.api.testing import RunningService, service_on_fresh_database, synthetic_trace
+from spindlewatch.api.testing import RunningService, synthetic_trace
 from spindlewatch.traces.io import read_trace, write_trace
 from spindlewatch.traces.trace import Trace
 
 BASE = {"torque_signal": "actual", "position_side": "load"}
 PARQUET = {"content-type": "application/vnd.apache.parquet"}
-BACKENDS = [pytest.param("sqlite", id="sqlite"),
-            pytest.param("postgres", id="postgres", marks=pytest.mark.postgres)]
-
-
-@pytest.fixture(scope="module", params=BACKENDS)
-def paused(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-           ) -> Iterator[RunningService]:
-    """A service whose job runner is not started yet: the order of the uploads (calibration
-    while the identification is pending) is fixed, not a race."""
-    tmp: Path = tmp_path_factory.mktemp(f"cal-{request.param}")
-    with service_on_fresh_database(request.param, tmp, start_runner=False,
-                                   job_backoff_s=0.05, job_max_attempts=2) as rs:
-        try:
-            yield rs
-        finally:
-            rs.state.runner.close()
+JOB_MAX_ATTEMPTS = 2
+"""Read by conftest's ``paused`` fixture."""
 
 
 @pytest.fixture(scope="module")

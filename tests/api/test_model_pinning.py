@@ -16,36 +16,21 @@ from __future__ import annotations
 import io
 import time
 import tomllib
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from spindlewatch.api.testing import RunningService, service_on_fresh_database, synthetic_trace
+from spindlewatch.api.testing import RunningService, synthetic_trace
 from spindlewatch.traces.io import read_trace, write_trace
 from spindlewatch.traces.trace import AxisTrace, Trace
 
 BASE = {"torque_signal": "actual", "position_side": "load"}
 PARQUET = {"content-type": "application/vnd.apache.parquet"}
 GZIP = {"content-type": "application/gzip"}
-BACKENDS = [pytest.param("sqlite", id="sqlite"),
-            pytest.param("postgres", id="postgres", marks=pytest.mark.postgres)]
 
 
-@pytest.fixture(scope="module", params=BACKENDS)
-def paused(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-           ) -> Iterator[RunningService]:
-    """A service whose job runner is NOT started: uploads queue their jobs, so the order of
-    events (pending identification, then a process upload) is fixed, not a race."""
-    tmp: Path = tmp_path_factory.mktemp(f"pin-{request.param}")
-    with service_on_fresh_database(request.param, tmp, start_runner=False,
-                                   job_backoff_s=0.05, job_max_attempts=3) as rs:
-        try:
-            yield rs
-        finally:
-            rs.state.runner.close()
 
 
 def _job(c: Any, jid: int) -> dict[str, Any]:
