@@ -203,3 +203,27 @@ def test_mismatched_reference_force_fails_the_job(paused: RunningService,
     assert "sign, units, time offset?" in j["error"]
     assert [v["version"] for v in c.get(f"/api/v1/machines/{mid}/models").json()] == [1]
     assert rs.state.runner.wait_idle(30.0)
+
+
+def test_calibration_at_another_rate_is_422(paused: RunningService, sim_files: dict[str, Path],
+                                            cal_trace: Trace) -> None:
+    """The calibration cut resampled in time (every time stamp doubled: 125 Hz against the
+    model's 250 Hz): refused at upload with what to record instead, nothing stored (the job
+    would only fail with the same CalibrationError after its attempts)."""
+    rs, c = paused, paused.client
+    mid = _machine(c, sim_files, "cal-rate")
+    _running(rs)
+    r = _post(c, mid, "identification", sim_files["identification"].read_bytes())
+    assert _wait(c, r.json()["job_id"])["status"] == "done"
+    before = _stored(paused, mid)
+    slow = Trace(2.0 * cal_trace.time_s, cal_trace.axes, cal_trace.spindle_rpm,
+                 cal_trace.tool_length_mm, cal_trace.ref_force_n, cal_trace.meta)
+    r = _post(c, mid, "calibration", _parquet(slow))
+    assert r.status_code == 422, r.text
+    p = r.json()
+    assert p["type"] == "urn:spindlewatch:problem:calibration-rate"
+    assert "125 Hz" in p["detail"] and "250 Hz" in p["detail"] and "nothing was stored" in \
+        p["detail"]
+    assert p["errors"][0]["field"] == "body.time_s"
+    assert _stored(paused, mid) == before
+    assert rs.state.runner.wait_idle(30.0)

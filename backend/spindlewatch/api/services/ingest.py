@@ -16,6 +16,7 @@ validation and errors, and the same Idempotency-Key digest (body sha256 + metada
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import uuid
 from collections.abc import AsyncIterator, Collection
@@ -28,6 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
 from spindlewatch.api.deps import ServiceState
@@ -372,6 +374,20 @@ def check_reference_force(trace: Trace, desc: MachineDescription) -> None:
                   errors)
 
 
+def _check_calibration_rate(s: Session, machine_id: int, version: int, fs: float) -> None:
+    """422 when a calibration trace's sample rate is not its model's (``drive.calibrate``
+    compares lines of the chain run at the model's rate): refused at upload, not by the job."""
+    row = repos.model_version(s, machine_id, version)
+    fs_model = None if row is None else float(json.loads(row.model_json).get("fs_hz", fs))
+    if fs_model is not None and abs(fs - fs_model) > 1e-6 * fs_model:
+        raise Problem(422, "calibration-rate", "Calibration trace at another sample rate",
+                      f"the calibration trace is sampled at {fs:g} Hz, the drive model "
+                      f"v{version} it would calibrate at {fs_model:g} Hz; nothing was stored",
+                      [field_error("body.time_s", f"sample rate {fs:g} Hz",
+                                   f"record the calibration cut at {fs_model:g} Hz, the rate of "
+                                   "the identification trace")])
+
+
 def _trace_error(q: Any) -> dict[str, Any]:
     where = "body"
     if q.row is not None:
@@ -441,6 +457,8 @@ def _record(state: ServiceState, machine_id: int, key: str, sha: str, digest: st
                                   [field_error("query.kind", f"{p.kind} trace before any model",
                                                "upload an identification trace first "
                                                "(kind=identification)")])
+                elif p.kind == "calibration":
+                    _check_calibration_rate(s, machine_id, version, trace.fs)
             tool = trace.tool_length_mm
             row = TraceRow(
                 machine_id=machine_id, kind=p.kind, source="upload", blob_key=key, sha256=sha,
