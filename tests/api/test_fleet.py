@@ -10,6 +10,7 @@ one bearing at a time), an independent implementation of the same rule.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -91,13 +92,24 @@ def _seed(svc: RunningService, mid: int, k: int) -> float:
     return last
 
 
+BACKGROUND_THREADS = ("sw-", "Dask", "asyncio")
+"""Name prefixes of the threads that touch the database besides the request's own (starlette's
+"AnyIO worker thread"s): the job supervisor and stream threads (jobs/runner.py,
+api/services/streams.py), in-process Dask's workers, and the alert worker's passes
+(alerts/worker.py: asyncio.to_thread on the loop's default executor, "asyncio_N")."""
+
+
 def _fleet_counted(svc: RunningService) -> tuple[int, dict[int, dict[str, Any]]]:
     from sqlalchemy import event
 
     statements: list[str] = []
 
     def count(*a: object) -> None:
-        statements.append(str(a[2]))
+        # the service's background threads (job supervisor, alert deliveries, stream writers,
+        # Dask workers) share the engine; a statement of theirs landing inside the request made
+        # this count flaky (9 vs 10): only the request's own statements count
+        if not threading.current_thread().name.startswith(BACKGROUND_THREADS):
+            statements.append(str(a[2]))
 
     event.listen(svc.state.db.engine, "before_cursor_execute", count)
     try:
@@ -159,6 +171,7 @@ def test_fleet_statement_count_is_constant_and_rows_match_damage(svc: RunningSer
     assert len(got) == 20
     _assert_rows(svc, got, lasts)
     assert n_small == n_large, (n_small, n_large)
+    assert n_small >= 5, n_small  # the filter keeps the request's statements
     assert n_large <= 12, n_large  # auth + machines + 3 grouped + <= 4 damage statements
     # the data exercise every branch: a straddled replacement lowers the worst damage below
     # the whole history, and machines without data have no worst bearing
