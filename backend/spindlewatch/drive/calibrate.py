@@ -207,8 +207,7 @@ def net_torque_lines(lines: Lines, tp: TransferParams, fs: float, sk: float) -> 
             b, a = butter(2, tp.cutoff_hz, fs=fs)
             resp = resp * freqz(b, a, worN=f, fs=fs)[1]
         return np.asarray(lines.chain + sk * resp * lines.error, np.complex128)
-    pin = tp.antiresonance_hz if (tp.two_mass and tp.antiresonance_hz
-                                  <= ALIGNED_BAND * fs) else 0.0
+    pin = tp.fir_pin_hz(fs)
     h = fir_response(f, fs, tp.lookahead_samples, pin)
     g_d = tp.inverse_g_response(f, fs)
     s_d = tp.accel_sensitivity(f, fs)

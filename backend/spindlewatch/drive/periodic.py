@@ -163,8 +163,7 @@ def harmonic_gains(transfer: TransferParams | None, freqs_hz: FloatArray, fs: fl
     c_e = np.zeros(f.shape, np.complex128)
     if transfer is None or not transfer.lookahead_samples:
         return g_f, c_e
-    pin = transfer.antiresonance_hz if (transfer.two_mass and transfer.antiresonance_hz
-                                        <= ALIGNED_BAND * fs) else 0.0
+    pin = transfer.fir_pin_hz(fs)
     h = fir_response(f, fs, transfer.lookahead_samples, pin)
     w2 = (2.0 * np.pi * f) ** 2
     ratio = (transfer.inverse_g_response(f, fs, analog=True)

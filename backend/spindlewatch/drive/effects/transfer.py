@@ -298,6 +298,12 @@ class TransferParams:
         zi = lfilter_zi(b, a) * x[0]
         return np.asarray(lfilter(b, a, x, zi=zi)[0], dtype=np.float64)
 
+    def fir_pin_hz(self, fs: float) -> float:
+        """The frequency the aligned FIR is pinned exact at [Hz]: f_z in the two-mass mode where
+        it lies inside the FIR's design band (ALIGNED_BAND fs, module doc), else 0 (unpinned)."""
+        return self.antiresonance_hz if (self.two_mass and self.antiresonance_hz
+                                         <= ALIGNED_BAND * fs) else 0.0
+
     def inverse_g_response(self, freqs_hz: FloatArray, fs: float, *,
                            analog: bool = False) -> npt.NDArray[np.complex128]:
         """G^-1 of (*) per frequency [-]: the chain's Tustin filter at z = e^{jwT}
@@ -367,7 +373,7 @@ class TransferParams:
             j = self.taps_nm_per_mm_s2[0]
             jm = self.motor_share * j
             # pinned exact at f_z inside the FIR's design band only (module doc)
-            pin = self.antiresonance_hz if self.antiresonance_hz <= ALIGNED_BAND * sig.fs else 0.0
+            pin = self.fir_pin_hz(sig.fs)
             a = aligned_accel(sig.pos_mm, sig.fs, self.lookahead_samples, exact_at_hz=pin)
             r = np.asarray(ctx.residual, dtype=np.float64)
             u = r + set_inertia
